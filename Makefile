@@ -1,0 +1,93 @@
+# wtp - walk-through programming cell controller.
+# `make` builds build/wtp; `make test` and `make run` install missing Debian
+# packages first (scripts/install-deps.sh), so both work on a fresh machine.
+
+BUILD    ?= build
+CXX      ?= g++
+CXXSTD   ?= -std=c++17
+OPT      ?= -O2
+WARN     := -Wall -Wextra -Werror
+CPPFLAGS += -Iinclude -isystem /usr/include/eigen3 -DEIGEN_MPL2_ONLY
+CXXFLAGS ?= $(OPT) -g $(WARN) $(CXXSTD) -MMD -MP
+LDLIBS   += -lcomedi -lyaml -lsocketcan -lpthread -lm
+GTEST    := -lgtest -lgtest_main
+# STATIC=1 links the firmware statically (boot image).
+ifeq ($(STATIC),1)
+LDFLAGS  += -static
+endif
+
+LIB_SRC  := $(shell find src -name '*.cpp' ! -path 'src/main/*' ! -path 'src/tools/*' | sort)
+LIB_OBJ  := $(LIB_SRC:%.cpp=$(BUILD)/obj/%.o)
+LIB      := $(BUILD)/libwtp.a
+MAIN_SRC := $(wildcard src/main/*.cpp)
+MAIN_OBJ := $(MAIN_SRC:%.cpp=$(BUILD)/obj/%.o)
+TOOL_SRC := $(wildcard src/tools/*.cpp)
+TOOLS    := $(TOOL_SRC:src/tools/%.cpp=$(BUILD)/%)
+UNIT_SRC := $(wildcard tests/unit/test_*.cpp)
+UNIT_BIN := $(UNIT_SRC:tests/unit/%.cpp=$(BUILD)/tests/unit/%)
+INT_SRC  := $(wildcard tests/integration/test_*.cpp)
+INT_BIN  := $(INT_SRC:tests/integration/%.cpp=$(BUILD)/tests/integration/%)
+TSUP_SRC := $(wildcard tests/support/*.cpp)
+TSUP_OBJ := $(TSUP_SRC:%.cpp=$(BUILD)/obj/%.o)
+BENCH_SRC:= $(wildcard tests/bench/bench_*.cpp)
+BENCH_BIN:= $(BENCH_SRC:tests/bench/%.cpp=$(BUILD)/bench/%)
+
+.PHONY: all deps test test-unit test-integration run bench clean image target-test fuzz test-asan rt-check check-config
+all: $(BUILD)/wtp $(TOOLS)
+
+deps:
+	@bash scripts/install-deps.sh
+
+$(BUILD)/obj/%.o: %.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -c $< -o $@
+
+$(LIB): $(LIB_OBJ)
+	@mkdir -p $(dir $@)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(BUILD)/wtp: $(MAIN_OBJ) $(LIB)
+	$(CXX) $(LDFLAGS) $(MAIN_OBJ) $(LIB) $(LDLIBS) -o $@
+
+$(BUILD)/%: $(BUILD)/obj/src/tools/%.o $(LIB)
+	$(CXX) $(LDFLAGS) $< $(LIB) $(LDLIBS) -o $@
+
+$(BUILD)/tests/unit/%: $(BUILD)/obj/tests/unit/%.o $(TSUP_OBJ) $(LIB)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDFLAGS) $< $(TSUP_OBJ) $(LIB) $(GTEST) $(LDLIBS) -o $@
+
+$(BUILD)/tests/integration/%: $(BUILD)/obj/tests/integration/%.o $(TSUP_OBJ) $(LIB)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDFLAGS) $< $(TSUP_OBJ) $(LIB) $(GTEST) $(LDLIBS) -o $@
+
+$(BUILD)/bench/%: $(BUILD)/obj/tests/bench/%.o $(LIB)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDFLAGS) $< $(LIB) -lbenchmark -lorocos-kdl $(LDLIBS) -o $@
+
+tests-build: all $(UNIT_BIN) $(INT_BIN)
+
+# Every unit and integration suite; one summed "N passed, N failed" line.
+test: deps
+	@$(MAKE) --no-print-directory -j$$(nproc) tests-build
+	@bash scripts/run-tests.sh $(BUILD) $(UNIT_BIN) $(INT_BIN)
+
+test-unit: all $(UNIT_BIN)
+	@bash scripts/run-tests.sh $(BUILD) $(UNIT_BIN)
+
+# The main job: the paper's experiments on the simulated cell, logs + plots in build/run/.
+run: deps
+	@$(MAKE) --no-print-directory -j$$(nproc) all
+	@bash scripts/run-experiments.sh $(BUILD)
+
+bench: deps
+	@$(MAKE) --no-print-directory -j$$(nproc) all $(BENCH_BIN)
+	@bash scripts/run-bench.sh $(BUILD)
+
+check-config: all
+	$(BUILD)/wtp check --config config/cell.yaml
+
+clean:
+	rm -rf $(BUILD)
+
+-include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)

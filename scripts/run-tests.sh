@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Runs every test suite given (GoogleTest binaries) plus the script tests
+# under tests/scripts/, and ends with one summed line "N passed, N failed".
+# Exit status is non-zero if anything failed or a suite crashed.
+set -u
+build=$1; shift
+passed=0; failed=0; crashed=0
+mkdir -p "$build/test-logs"
+run_gtest() {
+  local bin=$1 name log rc p f
+  name=$(basename "$bin"); log="$build/test-logs/$name.log"
+  "$bin" --gtest_color=no >"$log" 2>&1; rc=$?
+  p=$(grep -Eo '^\[  PASSED  \] [0-9]+' "$log" | grep -Eo '[0-9]+$' || echo 0)
+  f=$(grep -Eo '^\[  FAILED  \] [0-9]+ test' "$log" | grep -Eo '[0-9]+' || echo 0)
+  [[ -z "$p" ]] && p=0; [[ -z "$f" ]] && f=0
+  if [[ $rc -ne 0 && $f -eq 0 ]]; then f=1; crashed=$((crashed+1)); fi
+  passed=$((passed+p)); failed=$((failed+f))
+  printf '%-40s %4d passed %3d failed%s\n' "$name" "$p" "$f" "$([[ $rc -ne 0 ]] && echo "  (see $log)")"
+  [[ $rc -ne 0 ]] && grep -E '^\[  FAILED  \]|Failure|error' "$log" | head -20
+}
+run_py() {
+  local t=$1 name log rc n f
+  name=$(basename "$t"); log="$build/test-logs/$name.log"
+  /usr/bin/python3 -m unittest "$t" >"$log" 2>&1; rc=$?
+  n=$(grep -Eo '^Ran [0-9]+ test' "$log" | grep -Eo '[0-9]+' || echo 0)
+  f=0
+  if [[ $rc -ne 0 ]]; then
+    f=$(grep -Eo '(failures|errors)=[0-9]+' "$log" | grep -Eo '[0-9]+' | paste -sd+ | bc 2>/dev/null || echo 1)
+    [[ -z "$f" || "$f" -eq 0 ]] && f=1
+  fi
+  passed=$((passed + n - f)); failed=$((failed + f))
+  printf '%-40s %4d passed %3d failed\n' "$name" "$((n-f))" "$f"
+}
+for b in "$@"; do run_gtest "$b"; done
+for t in tests/scripts/test_*.py; do [[ -e "$t" ]] && run_py "$t"; done
+echo "${passed} passed, ${failed} failed"
+[[ $failed -eq 0 ]]
