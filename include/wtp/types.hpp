@@ -1,0 +1,75 @@
+// Layer 1: names fixed by the contract (states, enabling positions, buttons,
+// faults), shared by the safety logic, the scenario/program files, the log
+// and the CAN frames. Strings are exactly those of CONTRACT sections 3-4.
+#pragma once
+#include <cstdint>
+#include <cstring>
+
+namespace wtp {
+
+/// Box state machine (CONTRACT section 4, log column `state`).
+enum class BoxState : uint8_t { boot = 0, drive_off, ready, guiding, stopping, fault, playback };
+constexpr int kBoxStateCount = 7;
+
+/// Three-position enabling device (log column `enable`).
+enum class Enable : uint8_t { released = 0, center = 1, panic = 2, unknown = 3 };
+
+/// Pendant buttons, also the bit numbers of byte 1 of the pendant frame.
+enum class Button : uint8_t { record_point = 0, record_toggle, play, stop, reset, bias };
+constexpr int kButtonCount = 6;
+
+/// Faults in priority order: the log shows the first active one (CONTRACT section 4).
+enum class Fault : uint8_t {
+  none = 0,
+  pendant_lost, pendant_invalid, c4g_link, c4g_drive_off, c4g_following_error,
+  sensor_range, sensor_saturated, sensor_stuck, sensor_nan, sensor_read,
+  speed_limit, penetration, joint_limit, ik, overrun, non_finite
+};
+constexpr int kFaultCount = 17;  ///< including `none`
+
+/// Bit set of active faults (bit i = Fault(i)); bit 0 unused.
+using FaultMask = uint32_t;
+constexpr FaultMask fault_bit(Fault f) { return FaultMask(1) << static_cast<unsigned>(f); }
+/// First active fault in priority order, or Fault::none.
+inline Fault first_fault(FaultMask m) {
+  for (int i = 1; i < kFaultCount; ++i)
+    if (m & (FaultMask(1) << i)) return static_cast<Fault>(i);
+  return Fault::none;
+}
+
+inline const char* to_string(BoxState s) {
+  static const char* const n[] = {"boot", "drive_off", "ready", "guiding", "stopping", "fault", "playback"};
+  unsigned i = static_cast<unsigned>(s);
+  return i < 7 ? n[i] : "?";
+}
+inline const char* to_string(Enable e) {
+  static const char* const n[] = {"released", "center", "panic", "unknown"};
+  unsigned i = static_cast<unsigned>(e);
+  return i < 4 ? n[i] : "unknown";
+}
+inline const char* to_string(Button b) {
+  static const char* const n[] = {"record_point", "record_toggle", "play", "stop", "reset", "bias"};
+  unsigned i = static_cast<unsigned>(b);
+  return i < 6 ? n[i] : "?";
+}
+inline const char* to_string(Fault f) {
+  static const char* const n[] = {"none", "pendant_lost", "pendant_invalid", "c4g_link", "c4g_drive_off",
+                                  "c4g_following_error", "sensor_range", "sensor_saturated", "sensor_stuck",
+                                  "sensor_nan", "sensor_read", "speed_limit", "penetration", "joint_limit",
+                                  "ik", "overrun", "non_finite"};
+  unsigned i = static_cast<unsigned>(f);
+  return i < 17 ? n[i] : "?";
+}
+
+/// Parses a contract name; returns false if unknown.
+template <typename E, int N>
+inline bool parse_enum(const char* s, E& out) {
+  for (int i = 0; i < N; ++i)
+    if (std::strcmp(to_string(static_cast<E>(i)), s) == 0) { out = static_cast<E>(i); return true; }
+  return false;
+}
+inline bool parse_enable(const char* s, Enable& e) { return parse_enum<Enable, 3>(s, e); }  // not `unknown`
+inline bool parse_button(const char* s, Button& b) { return parse_enum<Button, kButtonCount>(s, b); }
+inline bool parse_fault(const char* s, Fault& f) { return parse_enum<Fault, kFaultCount>(s, f); }
+
+}  // namespace wtp
