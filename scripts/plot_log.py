@@ -1,0 +1,237 @@
+#!/usr/bin/python3
+"""Plots the paper's figures from a wtp run log (CSV of CONTRACT section 4).
+
+usage: plot_log.py LOG.csv [--config cell.yaml] [--out DIR] [--prefix NAME]
+                   [--figs forces,velocities,exact,xy,walls,speed]
+
+Writes PNG files DIR/PREFIX_<fig>.png:
+  forces      operator forces and torques at P, world frame      (paper Fig. 8)
+  velocities  virtual tool linear and angular velocities         (Fig. 9)
+  exact       real-time filters against the exact nonlinear model (Fig. 10)
+  xy          TCP path in the xy plane with the virtual walls    (Fig. 12)
+  walls       x/y coordinates, wall limits, penetration, speed   (Fig. 13)
+  speed       TCP speed against the limit, friction coefficient  (Figs. 14-15)
+Figures whose columns are missing from the log are skipped with a note.
+"""
+import argparse
+import csv
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+try:
+    import yaml
+except ImportError:  # the config is optional
+    yaml = None
+
+
+def read_log(path):
+    with open(path, newline="") as f:
+        rd = csv.reader(f)
+        header = next(rd)
+        cols = {h: [] for h in header}
+        for row in rd:
+            if len(row) != len(header):
+                continue  # a torn last line after a crash
+            for h, v in zip(header, row):
+                try:
+                    cols[h].append(float(v))
+                except ValueError:
+                    cols[h].append(v)
+    return cols
+
+
+def load_config(path):
+    if not path or yaml is None or not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        return yaml.safe_load(f) or {}
+
+
+def have(cols, *names):
+    return all(n in cols and len(cols[n]) > 0 for n in names)
+
+
+def fig_forces(c, cfg):
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for k, st in zip("xyz", ["-", "--", ":"]):
+        ax[0].plot(c["t"], c["fh_" + k], st, label="f_" + k)
+        ax[1].plot(c["t"], c["th_" + k], st, label="tau_" + k)
+    ax[0].set_ylabel("force (N)")
+    ax[1].set_ylabel("torque (N m)")
+    ax[1].set_xlabel("time (s)")
+    for a in ax:
+        a.grid(True)
+        a.legend(loc="upper right")
+    ax[0].set_title("Operator wrench at the grasp point (world frame)")
+    return fig
+
+
+def fig_velocities(c, cfg):
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for k, st in zip("xyz", ["-", "--", ":"]):
+        ax[0].plot(c["t"], c["v_" + k], st, label="v_" + k)
+        ax[1].plot(c["t"], c["w_" + k], st, label="w_" + k)
+    ax[0].set_ylabel("linear velocity (m/s)")
+    ax[1].set_ylabel("angular velocity (rad/s)")
+    ax[1].set_xlabel("time (s)")
+    for a in ax:
+        a.grid(True)
+        a.legend(loc="upper right")
+    ax[0].set_title("Virtual tool velocities at P (world frame)")
+    return fig
+
+
+def fig_exact(c, cfg):
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for k, st in zip("xyz", ["-", "--", ":"]):
+        ax[0].plot(c["t"], c["p_" + k], st, label="filters " + k)
+        ax[0].plot(c["t"], c["xp_" + k], st, alpha=0.5, linewidth=3, label="exact " + k)
+    ax[0].set_ylabel("position of P (m)")
+    ax[0].legend(loc="upper right", ncol=2, fontsize="small")
+    ax[1].plot(c["t"], [1000.0 * e for e in c["exact_err"]], label="|r_P - r_P,exact|")
+    if have(c, "exact_err_rot"):
+        ax2 = ax[1].twinx()
+        ax2.plot(c["t"], c["exact_err_rot"], "r--", label="orientation error (rad)")
+        ax2.set_ylabel("orientation error (rad)")
+    ax[1].set_ylabel("position error (mm)")
+    ax[1].set_xlabel("time (s)")
+    for a in ax:
+        a.grid(True)
+    ax[0].set_title("Admittance filters against the exact nonlinear model (eqs 4-5)")
+    return fig
+
+
+def walls_of(cfg):
+    return cfg.get("walls") or []
+
+
+def fig_xy(c, cfg):
+    fig, ax = plt.subplots(figsize=(7, 7))
+    ax.plot(c["tcp_x"], c["tcp_y"], label="TCP path")
+    xs, ys = c["tcp_x"], c["tcp_y"]
+    span = max(max(xs) - min(xs), max(ys) - min(ys), 0.2)
+    cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
+    L = span
+    for w in walls_of(cfg):
+        px, py = w["point"][0], w["point"][1]
+        nx, ny = w["normal"][0], w["normal"][1]
+        # The wall's trace in the xy plane: the line through p orthogonal to n.
+        tx, ty = -ny, nx
+        if abs(tx) + abs(ty) < 1e-9:
+            continue
+        ax.plot([px - L * tx * 2, px + L * tx * 2], [py - L * ty * 2, py + L * ty * 2], "-.", label="wall " + str(w.get("name", "")))
+    ax.set_xlim(cx - 0.75 * span, cx + 0.75 * span)
+    ax.set_ylim(cy - 0.75 * span, cy + 0.75 * span)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True)
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title("TCP trajectory in the xy plane and the virtual walls")
+    return fig
+
+
+def fig_walls(c, cfg):
+    fig, ax = plt.subplots(4, 1, sharex=True, figsize=(8, 9))
+    t = c["t"]
+    ax[0].plot(t, c["tcp_x"], label="tcp x")
+    ax[1].plot(t, c["tcp_y"], label="tcp y")
+    for w in walls_of(cfg):
+        n = w["normal"]
+        if abs(n[0]) > 0.9:
+            ax[0].axhline(w["point"][0], linestyle=":", color="k", label="wall " + str(w.get("name", "")))
+        if abs(n[1]) > 0.9:
+            ax[1].axhline(w["point"][1], linestyle=":", color="k", label="wall " + str(w.get("name", "")))
+    ax[0].set_ylabel("x (m)")
+    ax[1].set_ylabel("y (m)")
+    ax[2].plot(t, [1000 * m for m in c["wall_mu"]], label="penetration")
+    lim = (cfg.get("safety") or {}).get("max_penetration")
+    if lim:
+        ax[2].axhline(1000 * lim, linestyle="--", color="r", label="max_penetration")
+    ax[2].set_ylabel("mu (mm)")
+    if have(c, "tcp_vx", "tcp_vy"):
+        ax[3].plot(t, c["tcp_vx"], label="tcp v_x")
+        ax[3].plot(t, c["tcp_vy"], "--", label="tcp v_y")
+    else:
+        ax[3].plot(t, c["tcp_speed"], label="tcp speed")
+    ax[3].set_ylabel("velocity (m/s)")
+    ax[3].set_xlabel("time (s)")
+    for a in ax:
+        a.grid(True)
+        a.legend(loc="upper right", fontsize="small")
+    ax[0].set_title("Coordinates, wall limits, penetration and TCP velocity")
+    return fig
+
+
+def fig_speed(c, cfg):
+    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    t = c["t"]
+    ax[0].plot(t, c["tcp_speed"], label="TCP speed")
+    ax[0].plot(t, c["flange_speed"], "--", label="flange speed")
+    if have(c, "v_x", "v_y", "v_z"):
+        vp = [(a * a + b * b + d * d) ** 0.5 for a, b, d in zip(c["v_x"], c["v_y"], c["v_z"])]
+        ax[0].plot(t, vp, ":", label="|v_P|")
+    lim = (cfg.get("safety") or {}).get("max_tcp_speed", 0.25)
+    ax[0].axhline(lim, linestyle="--", color="r", label="limit %.0f mm/s" % (1000 * lim))
+    ax[0].set_ylabel("speed (m/s)")
+    ax[1].plot(t, c["damping"], label="D(|v|)")
+    ax[1].set_ylabel("friction (N s/m)")
+    ax[1].set_xlabel("time (s)")
+    for a in ax:
+        a.grid(True)
+        a.legend(loc="upper right", fontsize="small")
+    ax[0].set_title("Speed against the 250 mm/s limit and the friction coefficient")
+    return fig
+
+
+FIGS = {
+    "forces": (fig_forces, ["t", "fh_x", "th_x"]),
+    "velocities": (fig_velocities, ["t", "v_x", "w_x"]),
+    "exact": (fig_exact, ["t", "p_x", "xp_x", "exact_err"]),
+    "xy": (fig_xy, ["tcp_x", "tcp_y"]),
+    "walls": (fig_walls, ["t", "tcp_x", "tcp_y", "wall_mu", "tcp_speed"]),
+    "speed": (fig_speed, ["t", "tcp_speed", "flange_speed", "damping"]),
+}
+
+
+def main(argv):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("log")
+    ap.add_argument("--config", default="config/cell.yaml")
+    ap.add_argument("--out", default=".")
+    ap.add_argument("--prefix", default=None)
+    ap.add_argument("--figs", default="all")
+    a = ap.parse_args(argv)
+    try:
+        cols = read_log(a.log)
+    except (OSError, StopIteration) as e:
+        print("plot_log: cannot read %s: %s" % (a.log, e), file=sys.stderr)
+        return 2
+    cfg = load_config(a.config)
+    prefix = a.prefix or os.path.splitext(os.path.basename(a.log))[0]
+    os.makedirs(a.out, exist_ok=True)
+    names = list(FIGS) if a.figs == "all" else a.figs.split(",")
+    for n in names:
+        if n not in FIGS:
+            print("plot_log: unknown figure '%s'" % n, file=sys.stderr)
+            return 2
+        fn, need = FIGS[n]
+        if not have(cols, *need):
+            print("plot_log: %s skipped (log lacks %s)" % (n, ", ".join(x for x in need if not have(cols, x))))
+            continue
+        fig = fn(cols, cfg)
+        path = os.path.join(a.out, "%s_%s.png" % (prefix, n))
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
