@@ -9,6 +9,10 @@ OPT      ?= -O2
 WARN     := -Wall -Wextra -Werror
 CPPFLAGS += -Iinclude -isystem /usr/include/eigen3 -DEIGEN_MPL2_ONLY
 CXXFLAGS ?= $(OPT) -g $(WARN) $(CXXSTD) -MMD -MP
+# SAN="-fsanitize=address,undefined" builds everything instrumented (make test-asan).
+SAN      ?=
+CXXFLAGS += $(SAN)
+LDFLAGS  += $(SAN)
 LDLIBS   += -lcomedi -lyaml -lsocketcan -lpthread -lm
 GTEST    := -lgtest -lgtest_main
 # STATIC=1 links the firmware statically (boot image).
@@ -83,6 +87,27 @@ run: deps
 bench: deps
 	@$(MAKE) --no-print-directory -j$$(nproc) all $(BENCH_BIN)
 	@bash scripts/run-bench.sh $(BUILD)
+
+# The whole unit + integration suite under AddressSanitizer and UBSan
+# (the allocation-counting suite test_zero_alloc is left out: it interposes malloc).
+ASAN_BUILD := $(BUILD)/asan
+test-asan: deps
+	@$(MAKE) --no-print-directory -j$$(nproc) BUILD=$(ASAN_BUILD) OPT=-O1 \
+	  SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" tests-build
+	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  bash scripts/run-tests.sh $(ASAN_BUILD) $(filter-out %/test_zero_alloc,$(UNIT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%) $(INT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%))
+
+# Statically linked firmware for the boot image.
+STATIC_BUILD := $(BUILD)/static
+static: deps
+	@$(MAKE) --no-print-directory -j$$(nproc) BUILD=$(STATIC_BUILD) STATIC=1 $(STATIC_BUILD)/wtp $(STATIC_BUILD)/c4g_sim
+
+image: static
+	@bash scripts/install-deps.sh image
+	@bash scripts/build-image.sh $(BUILD)
+
+target-test: image
+	@bash scripts/target-test.sh $(BUILD)
 
 check-config: all
 	$(BUILD)/wtp check --config config/cell.yaml
