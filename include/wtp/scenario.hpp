@@ -1,0 +1,96 @@
+// Scenario file of `wtp sim --scenario` (CONTRACT section 3): loader with strict
+// validation, and pure evaluation helpers (operator wrench, enabling device).
+// Loading allocates (boot time); the evaluation helpers do not allocate.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "wtp/math.hpp"
+#include "wtp/types.hpp"
+#include "wtp/yaml.hpp"
+
+namespace wtp {
+
+/// One key of the operator wrench, applied at P in the world frame.
+struct OperatorKey {
+  double t = 0.0;                 ///< s, >= 0
+  Vec3 force = Vec3::Zero();      ///< N (zero when left out of the key)
+  Vec3 torque = Vec3::Zero();     ///< N m (zero when left out of the key)
+};
+
+/// One key of the three-position enabling device (piecewise constant).
+struct EnableKey {
+  double t = 0.0;                     ///< s, >= 0
+  Enable position = Enable::released; ///< released | center | panic
+};
+
+/// One pendant button press (a rising edge at `t`).
+struct PendantPress {
+  double t = 0.0;                       ///< s, >= 0
+  Button button = Button::record_point; ///< record_point | record_toggle | play | stop | reset | bias
+};
+
+/// Injected fault kinds (CONTRACT section 3 names).
+enum class FaultKind : uint8_t {
+  c4g_drop = 0,       ///< no C4G packets
+  c4g_late,           ///< C4G packets late by delay_us
+  sensor_stuck,       ///< one channel frozen (channel)
+  sensor_saturate,    ///< one channel at the rail (channel)
+  sensor_disconnect,  ///< no scans at all
+  pendant_silence,    ///< no pendant frames
+  pendant_bad_crc,    ///< pendant frames with a wrong CRC
+  slot_overrun        ///< one slot takes extra_us longer (slot)
+};
+constexpr int kFaultKindCount = 8;
+/// Contract name of a fault kind.
+const char* to_string(FaultKind k);
+/// Parses a contract fault-kind name; false if unknown.
+bool parse_fault_kind(const std::string& s, FaultKind& out);
+
+/// One injected fault, active on [t, t + duration).
+struct FaultInjection {
+  double t = 0.0;                        ///< s, >= 0
+  FaultKind kind = FaultKind::c4g_drop;  ///< what is injected
+  double duration = 0.0;                 ///< s, > 0
+  int channel = -1;                      ///< 0..5 for sensor_stuck / sensor_saturate, else -1
+  int64_t delay_us = 0;                  ///< > 0 for c4g_late, else 0
+  std::string slot;                      ///< slot name for slot_overrun, else ""
+  int64_t extra_us = 0;                  ///< > 0 for slot_overrun, else 0
+};
+
+/// `noise:` standard deviation of each 10 kHz sample of the S-frame wrench.
+struct NoiseSpec {
+  double force = 0.0;   ///< N, >= 0
+  double torque = 0.0;  ///< N m, >= 0
+};
+
+/// A whole scenario. Every list has strictly increasing times in [0, duration].
+struct Scenario {
+  double duration = 0.0;                   ///< s of simulated time, > 0 (required)
+  Vec6 initial_joints = Vec6::Zero();      ///< rad (required)
+  NoiseSpec noise;                         ///< optional, default 0
+  double drive_on_at = 0.0;                ///< s, when the simulated C4G reports drive on, in [0, duration]
+  std::vector<OperatorKey> operator_keys;  ///< `operator:` (a C++ keyword, hence the name)
+  std::vector<EnableKey> enabling;         ///< `enabling:`
+  std::vector<PendantPress> pendant;       ///< `pendant:`
+  std::vector<FaultInjection> faults;      ///< `faults:`
+  std::string source;                      ///< file name it was loaded from
+};
+
+/// Loads and validates a scenario; on any problem every error goes to `diag`,
+/// false is returned and `out` is untouched.
+bool load_scenario(const std::string& path, Scenario& out, Diagnostics& diag);
+/// Same from a string; `name` stands for the file name in messages.
+bool load_scenario_string(const std::string& text, const std::string& name, Scenario& out, Diagnostics& diag);
+
+/// Operator wrench [force N; torque N m] at time t_s: zero before the first
+/// key, piecewise linear between keys, held after the last.
+Vec6 operator_wrench_at(const Scenario& s, double t_s);
+/// Enabling device at t_s: released before the first key, else the position
+/// of the last key with key.t <= t_s.
+Enable enabling_at(const Scenario& s, double t_s);
+/// True when `f` is active at t_s: f.t <= t_s < f.t + f.duration.
+inline bool fault_active(const FaultInjection& f, double t_s) { return t_s >= f.t && t_s < f.t + f.duration; }
+
+}  // namespace wtp

@@ -1,0 +1,223 @@
+// Boot-time YAML document layer on libyaml's C API: a node tree with 1-based
+// line:col of every node and key, strict typed getters with range checks, and
+// a diagnostics collector that gathers every problem of a file at once.
+// Not real-time code: allocates, never throws out of the public API.
+//
+// Diagnostics are formatted exactly `FILE:LINE:COL: key.path: what is wrong (got X)`.
+// Key paths join mapping keys with '.', sequence indices are 0-based in
+// brackets: `walls[1].normal`, `virtual_tool.damping.translational`.
+// Anchors, aliases and explicit tags are reported as errors (a config must be
+// readable as written); duplicate keys and multiple documents are errors.
+#pragma once
+#include <Eigen/Core>
+#include <cstdint>
+#include <initializer_list>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "wtp/math.hpp"
+
+namespace wtp {
+
+/// Position in a file: 1-based line and column; 0 = unknown.
+struct Mark {
+  int line = 0;
+  int col = 0;
+};
+
+/// One problem found in an input file.
+struct Diagnostic {
+  std::string file;  ///< file name as given to the loader (or a fake name for strings)
+  Mark mark;         ///< where the problem is
+  std::string path;  ///< key path, e.g. `walls[1].normal`; `(document)` for the whole file
+  std::string what;  ///< what is wrong, e.g. `must be > 0`
+  std::string got;   ///< what was found, e.g. `-1`, `nothing`, `a mapping`
+  /// `FILE:LINE:COL: key.path: what (got X)`.
+  std::string str() const;
+};
+
+/// Collects every problem of one or more files; loaders append, callers print.
+class Diagnostics {
+ public:
+  /// File name used for the next errors (set by the parse functions).
+  std::string file;
+  /// Appends one error.
+  void error(const Mark& m, const std::string& path, const std::string& what, const std::string& got);
+  /// True when no error has been recorded.
+  bool ok() const { return items_.empty(); }
+  /// Number of recorded errors.
+  std::size_t size() const { return items_.size(); }
+  /// All errors in detection order.
+  const std::vector<Diagnostic>& items() const { return items_; }
+  /// First error whose path equals `path`, or nullptr.
+  const Diagnostic* find(const std::string& path) const;
+  /// Prints one line per error, sorted by file then line:col (stable).
+  void print(std::ostream& os) const;
+  /// The same lines as print(), '\n'-terminated.
+  std::string str() const;
+  /// Drops every recorded error (keeps `file`).
+  void clear() { items_.clear(); }
+
+ private:
+  std::vector<Diagnostic> items_;
+};
+
+/// Node kinds of the tree (null is a plain scalar such as `~`, `null` or nothing).
+enum class NodeKind : uint8_t { scalar = 0, sequence, mapping };
+
+/// One YAML node with its position; mappings keep key order and key positions.
+struct Node {
+  NodeKind kind = NodeKind::scalar;  ///< scalar, sequence or mapping
+  bool plain = true;                 ///< scalar written plain (not quoted, not block literal)
+  Mark mark;                         ///< position of the node's first character
+  std::string value;                 ///< scalar text (scalars only)
+  std::vector<Node> items;           ///< sequence items, or mapping values (parallel to keys)
+  std::vector<std::string> keys;     ///< mapping keys, in file order
+  std::vector<Mark> key_marks;       ///< position of each mapping key
+
+  bool is_scalar() const { return kind == NodeKind::scalar; }
+  bool is_sequence() const { return kind == NodeKind::sequence; }
+  bool is_mapping() const { return kind == NodeKind::mapping; }
+  /// Plain scalar ``, `~`, `null`, `Null` or `NULL`.
+  bool is_null() const;
+  /// Value of mapping key `key`, or nullptr (also nullptr for non-mappings).
+  const Node* find(const std::string& key) const;
+  /// Short text for the `(got X)` part: the scalar (quoted if it was quoted,
+  /// `nothing` for null), a short sequence of scalars inline (`[0, 0, 0]`),
+  /// else `a sequence of N`, `a mapping`.
+  std::string describe() const;
+};
+
+/// Parses one YAML document from `text`; `name` is the file name used in
+/// diagnostics. On failure records the error with position and returns false.
+/// An empty input gives a null scalar root (callers decide if that is an error).
+/// `complete` (optional) is set true when the tree is whole despite errors that
+/// are not syntax errors (duplicate keys, aliases, tags), so a loader can keep
+/// checking it and report every problem at once.
+bool parse_yaml_string(const std::string& text, const std::string& name, Node& root, Diagnostics& diag,
+                       bool* complete = nullptr);
+
+/// Reads and parses `path`. `bytes_out` (optional) receives the raw file bytes.
+/// A missing/unreadable file is an error at 0:0 with path `(document)`.
+bool parse_yaml_file(const std::string& path, Node& root, Diagnostics& diag, std::string* bytes_out = nullptr,
+                     bool* complete = nullptr);
+
+/// Reads a whole file into `out`; false with `err` (optional) on failure.
+bool read_file_bytes(const std::string& path, std::string& out, std::string* err = nullptr);
+
+/// Numeric range of a double (or integer) value with open or closed ends.
+struct Range {
+  double lo = -1e308;     ///< lower bound
+  double hi = 1e308;      ///< upper bound
+  bool lo_incl = true;    ///< lower bound included
+  bool hi_incl = true;    ///< upper bound included
+  bool lo_set = false;    ///< a lower bound exists
+  bool hi_set = false;    ///< an upper bound exists
+  static Range any() { return Range{}; }
+  static Range gt(double v) { Range r; r.lo = v; r.lo_incl = false; r.lo_set = true; return r; }
+  static Range ge(double v) { Range r; r.lo = v; r.lo_set = true; return r; }
+  static Range le(double v) { Range r; r.hi = v; r.hi_set = true; return r; }
+  /// lo <= x <= hi
+  static Range closed(double a, double b) { Range r = ge(a); r.hi = b; r.hi_set = true; return r; }
+  /// lo < x <= hi
+  static Range open_closed(double a, double b) { Range r = gt(a); r.hi = b; r.hi_set = true; return r; }
+  /// True when v lies inside.
+  bool contains(double v) const;
+  /// `must be > 0`, `must be in [1, 98]`, `must be in (0, 10]`.
+  std::string text() const;
+};
+
+/// Formats a double for messages (shortest round-trip, %.17g fallback).
+std::string fmt_num(double v);
+
+// Node-level typed readers: each returns false after recording an error.
+// `path` is the key path of the node, used in the messages.
+
+/// Finite number (YAML int or float, not quoted), inside `r`.
+bool read_double(const Node& n, const std::string& path, Diagnostics& d, double& out, const Range& r = Range::any());
+/// Integer: decimal, 0x hex, 0o octal, or an integral exponent form like 100e6; inside [lo, hi].
+bool read_int(const Node& n, const std::string& path, Diagnostics& d, int64_t& out, int64_t lo = INT64_MIN,
+              int64_t hi = INT64_MAX);
+/// `true`/`false` (also True/TRUE/False/FALSE).
+bool read_bool(const Node& n, const std::string& path, Diagnostics& d, bool& out);
+/// Any scalar that is not null (quoted "" is an empty string); !allow_empty rejects "".
+bool read_string(const Node& n, const std::string& path, Diagnostics& d, std::string& out, bool allow_empty = true);
+/// Scalar that must equal one of `names`; out = its index.
+bool read_choice(const Node& n, const std::string& path, Diagnostics& d, const std::vector<std::string>& names,
+                 int& out);
+/// Sequence of exactly `len` finite numbers in `r` into out[0..len).
+bool read_doubles(const Node& n, const std::string& path, Diagnostics& d, double* out, int len,
+                  const Range& r = Range::any());
+/// Fixed-length vector (Vec3, Vec6, ...).
+template <int N>
+bool read_vec(const Node& n, const std::string& path, Diagnostics& d, Eigen::Matrix<double, N, 1>& out,
+              const Range& r = Range::any()) {
+  double tmp[N];
+  if (!read_doubles(n, path, d, tmp, N, r)) return false;
+  for (int i = 0; i < N; ++i) out[i] = tmp[i];
+  return true;
+}
+/// 6 rows of 6 finite numbers.
+bool read_mat6(const Node& n, const std::string& path, Diagnostics& d, Mat6& out);
+
+/// Whether a key must be present.
+enum class Req : uint8_t { optional = 0, required };
+
+/// Reads one mapping: remembers which keys were asked for, so finish() can
+/// report every other key as unknown. A null `node` (absent section) behaves as
+/// an empty mapping whose required keys are reported at `absent_mark`.
+class MapReader {
+ public:
+  /// `node` may be nullptr (absent); a non-mapping node is reported once.
+  MapReader(const Node* node, std::string path, Diagnostics& d, Mark absent_mark = Mark{});
+  /// True when the node is a mapping (or absent).
+  bool ok() const { return ok_; }
+  /// True when the section exists in the file.
+  bool present() const { return node_ != nullptr; }
+  /// Position of the mapping (or the absent mark).
+  Mark mark() const;
+  /// Key path of the mapping.
+  const std::string& path() const { return path_; }
+  /// Key path of a child key.
+  std::string child(const char* key) const;
+  /// Value node of `key` (marks it known), nullptr if absent; Req::required
+  /// records `missing required key` when absent.
+  const Node* get(const char* key, Req req = Req::optional);
+  /// Position of the value of `key` (or of the mapping when absent).
+  Mark mark_of(const char* key) const;
+  /// Typed getters: absent optional key leaves `out` untouched and returns true.
+  bool num(const char* key, double& out, const Range& r = Range::any(), Req req = Req::optional);
+  bool integer(const char* key, int64_t& out, int64_t lo, int64_t hi, Req req = Req::optional);
+  bool integer(const char* key, int& out, int64_t lo, int64_t hi, Req req = Req::optional);
+  bool boolean(const char* key, bool& out, Req req = Req::optional);
+  bool str(const char* key, std::string& out, Req req = Req::optional, bool allow_empty = true);
+  bool choice(const char* key, const std::vector<std::string>& names, int& out, Req req = Req::optional);
+  template <int N>
+  bool vec(const char* key, Eigen::Matrix<double, N, 1>& out, const Range& r = Range::any(),
+           Req req = Req::optional) {
+    const Node* n = get(key, req);
+    return n ? read_vec<N>(*n, child(key), d_, out, r) : req == Req::optional;
+  }
+  bool mat6(const char* key, Mat6& out, Req req = Req::optional);
+  /// Reports every key not asked for with get() as `unknown key`.
+  void finish();
+  /// Stops all reporting and makes ok() false: used when the mapping itself
+  /// was already reported (e.g. a missing required section).
+  void disable() { ok_ = false; }
+
+ private:
+  const Node* node_;
+  std::string path_;
+  Diagnostics& d_;
+  Mark absent_mark_;
+  bool ok_ = true;
+  std::vector<std::string> known_;
+};
+
+/// Joins a key path: join_path("a", "b") = "a.b"; join_path("", "b") = "b".
+std::string join_path(const std::string& parent, const std::string& key);
+/// Index path: index_path("walls", 1) = "walls[1]".
+std::string index_path(const std::string& parent, std::size_t i);
+
+}  // namespace wtp
