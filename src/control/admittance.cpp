@@ -1,0 +1,246 @@
+// The 500 Hz admittance slot: soft walls (section 3.3) + friction (eqs 8-9) +
+// decoupled admittance filters (eqs 6-7, exact exponential discretisation),
+// then the hard speed governor and containment, then the frame chain.
+#include <algorithm>
+#include <cmath>
+
+#include "wtp/control.hpp"
+
+namespace wtp {
+namespace control {
+namespace {
+
+// Monitored points as offsets from P, in P: [0] TCP, [1] flange, then the extra ones.
+int gather_points(const AdmittanceParams& p, Vec3* pts) {
+  pts[0] = p.frames.tcp.p;
+  pts[1] = flange_offset_P(p.frames);
+  const int m = std::min(std::max(p.monitored_count, 0), kMaxMonitored);
+  for (int i = 0; i < m; ++i) pts[2 + i] = p.monitored_P_m[i];
+  return 2 + m;
+}
+
+void to_world(const Mat3& R, const Vec3* pts, int n, Vec3* out) {
+  for (int i = 0; i < n; ++i) out[i] = R * pts[i];
+}
+
+double max_depth(const WallSet& walls, const Vec3& r, const Mat3& R, const Vec3* pts, int np) {
+  double md = 0.0;
+  const int nw = std::min(std::max(walls.count, 0), kMaxWalls);
+  for (int k = 0; k < nw; ++k) {
+    const double nn = walls.wall[k].normal.norm();
+    if (!(nn > 0.0) || !std::isfinite(nn)) continue;
+    for (int i = 0; i < np; ++i)
+      md = std::max(md, (walls.wall[k].point_m - (r + R * pts[i])).dot(walls.wall[k].normal) / nn);
+  }
+  return md;
+}
+
+// Pose/twist dependent outputs; wall force, damping and scales are set by the caller.
+void fill_kinematics(const AdmittanceParams& p, const AdmittanceState& s, const WallSet& walls,
+                     AdmittanceOutputs& o) {
+  Vec3 pts[2 + kMaxMonitored];
+  Vec3 off[2 + kMaxMonitored];
+  const int np = gather_points(p, pts);
+  o.q_P = s.q_P;
+  o.P.p = s.r_P_m;
+  o.P.R = s.q_P.toRotationMatrix();
+  o.v_P_mps = s.v_P_mps;
+  o.w_P_radps = s.w_P_radps;
+  o.S = sensor_from_grasp(o.P, p.frames);
+  o.flange = flange_from_sensor(o.S, p.frames);
+  const Pose tcp = tcp_from_grasp(o.P, p.frames);
+  o.tcp_m = tcp.p;
+  to_world(o.P.R, pts, np, off);
+  const Vec3 v_tcp = s.v_P_mps + s.w_P_radps.cross(off[0]);
+  o.v_flange_mps = s.v_P_mps + s.w_P_radps.cross(o.flange.p - o.P.p);
+  o.w_flange_radps = s.w_P_radps;
+  o.tcp_speed_mps = v_tcp.norm();
+  o.flange_speed_mps = o.v_flange_mps.norm();
+  o.max_point_speed_mps = max_point_speed(s.v_P_mps, s.w_P_radps, off, np);
+  o.max_penetration_m = max_depth(walls, o.P.p, o.P.R, pts, np);
+  o.wall_mu_m = 0.0;
+  const int nw = std::min(std::max(walls.count, 0), kMaxWalls);
+  for (int k = 0; k < nw; ++k) {
+    const double nn = walls.wall[k].normal.norm();
+    if (!(nn > 0.0) || !std::isfinite(nn)) continue;
+    o.wall_mu_m = std::max(o.wall_mu_m, (walls.wall[k].point_m - o.tcp_m).dot(walls.wall[k].normal) / nn);
+  }
+}
+
+bool state_finite(const AdmittanceState& s) {
+  return all_finite(s.r_P_m) && all_finite(s.q_P.coeffs()) && all_finite(s.v_P_mps) && all_finite(s.w_P_radps);
+}
+
+bool outputs_finite(const AdmittanceOutputs& o) {
+  return all_finite(o.P.p) && all_finite(o.P.R) && all_finite(o.S.p) && all_finite(o.S.R) && all_finite(o.flange.p) &&
+         all_finite(o.flange.R) && all_finite(o.v_flange_mps) && all_finite(o.tcp_m) && all_finite(o.wall_force_w_n) &&
+         std::isfinite(o.tcp_speed_mps) && std::isfinite(o.flange_speed_mps) && std::isfinite(o.max_point_speed_mps) &&
+         std::isfinite(o.damping_nspm) && std::isfinite(o.wall_mu_m) && std::isfinite(o.max_penetration_m) &&
+         std::isfinite(o.governor_scale);
+}
+
+// Hold: keep the pose, zero the twist, outputs from the state. Soft wall force at zero velocity.
+void hold(const AdmittanceParams& p, const WallSet& walls, AdmittanceState& s, AdmittanceOutputs& o) {
+  s.v_P_mps.setZero();
+  s.w_P_radps.setZero();
+  fill_kinematics(p, s, walls, o);
+  const WallResult wr = evaluate_walls(walls, o.P.p, o.tcp_m, Vec3::Zero());
+  o.wall_force_w_n = wr.force_w_n;
+  o.damping_nspm = friction_damping(p.friction, 0.0);
+  o.governor_scale = 1.0;
+  o.contained = false;
+}
+
+}  // namespace
+
+void admittance_reset_to(const AdmittanceParams& p, const Pose& flange, AdmittanceState& s) {
+  const Pose P = grasp_from_flange(flange, p.frames);
+  s.r_P_m = P.p;
+  s.q_P = Quat(P.R).normalized();
+  s.v_P_mps.setZero();
+  s.w_P_radps.setZero();
+  s.initialised = true;
+}
+
+void admittance_outputs_from_state(const AdmittanceParams& p, const AdmittanceState& s, const WallSet& walls,
+                                   AdmittanceOutputs& o) {
+  fill_kinematics(p, s, walls, o);
+  Vec3 off = o.P.R * p.frames.tcp.p;
+  const WallResult wr = evaluate_walls(walls, o.P.p, o.tcp_m, s.v_P_mps + s.w_P_radps.cross(off));
+  o.wall_force_w_n = wr.force_w_n;
+  o.damping_nspm = friction_damping(p.friction, s.v_P_mps.norm());
+  o.governor_scale = 1.0;
+  o.contained = false;
+  o.non_finite = !outputs_finite(o);
+}
+
+void admittance_step(const AdmittanceParams& p, const AdmittanceInputs& in, AdmittanceState& s,
+                     AdmittanceOutputs& o, double dt_s) {
+  const AdmittanceState prev = s;
+  o.non_finite = false;
+  if (!state_finite(s)) {  // cannot happen through this function; defensive
+    s.r_P_m.setZero();
+    s.q_P.setIdentity();
+    s.initialised = false;
+    hold(p, in.walls, s, o);
+    o.non_finite = true;
+    return;
+  }
+  s.q_P.normalize();
+  const bool dt_ok = std::isfinite(dt_s) && dt_s > 0.0;
+  const bool in_ok = all_finite(in.force_w_n) && all_finite(in.torque_w_nm);
+  if (!in.enable || !dt_ok || !in_ok) {
+    hold(p, in.walls, s, o);
+    o.non_finite = !dt_ok || !in_ok;
+    return;
+  }
+
+  Vec3 pts[2 + kMaxMonitored];  // [0] TCP, [1] flange, extra: offsets from P in P
+  Vec3 off[2 + kMaxMonitored];  // the same in world
+  const int np = gather_points(p, pts);
+
+  const Vec3 r0 = s.r_P_m;
+  const Quat q0 = s.q_P;
+  const Mat3 R0 = q0.toRotationMatrix();
+  const Vec3 v0 = s.v_P_mps;
+  const Vec3 w0 = s.w_P_radps;
+  const double m = p.mass_kg;
+  const Vec3 mass3 = Vec3::Constant(m);
+
+  // --- soft walls on the TCP at the start of the step (section 3.3)
+  const Vec3 tcp_off0 = R0 * pts[0];
+  WallStability stab;
+  stab.inv_mass_w = Mat3::Identity() / m;
+  stab.inv_inertia_w = R0 * p.inertia_P_kgm2.cwiseInverse().asDiagonal() * R0.transpose();
+  stab.dt_s = dt_s;
+  const WallResult wr =
+      evaluate_walls(in.walls, r0, r0 + tcp_off0, v0 + w0.cross(tcp_off0), p.wall_stability_guard ? &stab : nullptr);
+
+  // --- forces and moments at P (world)
+  const Vec3 f_ext = in.force_w_n + wr.force_w_n;
+  const Vec3 tau_ext = in.torque_w_nm + wr.torque_w_nm;
+  const Vec3 F = p.gravity ? Vec3(f_ext + m * gravity_world()) : f_ext;  // eq (6): f + m g
+
+  // mid-step orientation (predicted from w0) to freeze the P axes at
+  const Vec3 wP0 = R0.transpose() * w0;
+  const Mat3 Rmid = R0 * quat_exp(0.5 * dt_s * wP0).toRotationMatrix();
+
+  // --- translational filter, eq (6) + D(|v|) v, friction frozen over the step
+  const double d0 = friction_damping(p.friction, v0.norm());
+  Vec3 v1 = v0, dr;
+  translational_filter_step(Rmid, mass3, Vec3::Constant(d0), F, dt_s, v1, dr);
+  double d_used = d0;
+  if (p.friction_predictor) {
+    const double d1 = friction_damping(p.friction, v1.norm());
+    if (d1 > d0) {  // steep safety term: use the larger, predicted-end value
+      d_used = d1;
+      v1 = v0;
+      translational_filter_step(Rmid, mass3, Vec3::Constant(d1), F, dt_s, v1, dr);
+    }
+  }
+
+  // --- rotational filter in P, eq (7) + D_r w: tau + f x r_B,P about the centre of mass
+  const Vec3 tau_B = tau_ext + f_ext.cross(R0 * p.com_P_m);
+  Vec3 wP = wP0, dth;
+  rotational_filter_step(p.inertia_P_kgm2, Vec3::Constant(p.damping_rot_nmsprad), Rmid.transpose() * tau_B, dt_s, wP,
+                         dth);
+  Quat q1 = (q0 * quat_exp(dth)).normalized();
+  Vec3 w1 = q1.toRotationMatrix() * wP;
+
+  // --- speed governor: one scale on the whole twist (end of step) and on the pose step (mean twist)
+  to_world(q1.toRotationMatrix(), pts, np, off);
+  const double s_end = governor_scale(v1, w1, off, np, p.max_tcp_speed_mps);
+  to_world(R0, pts, np, off);
+  const double s_avg = governor_scale(dr / dt_s, R0 * dth / dt_s, off, np, p.max_tcp_speed_mps);
+  v1 *= s_end;
+  w1 *= s_end;
+  dr *= s_avg;
+  dth *= s_avg;
+  double s_min = std::min(s_end, s_avg);
+
+  // --- containment behind the walls (TCP, flange, monitored points)
+  const ContainResult cr = contain_step(in.walls, p.max_penetration_m, r0, q0, pts, np, dr, dth);
+  if (cr.active) {
+    const double s2 = governor_scale(dr / dt_s, R0 * dth / dt_s, off, np, p.max_tcp_speed_mps);
+    dr *= s2;
+    dth *= s2;
+    s_min = std::min(s_min, s2);
+  }
+  const Vec3 r1 = r0 + dr;
+  q1 = (q0 * quat_exp(dth)).normalized();
+  const Mat3 R1 = q1.toRotationMatrix();
+  bool contained = cr.active;
+  if (contain_velocity(in.walls, p.max_penetration_m, r1, R1, pts, np, v1, w1)) {
+    contained = true;
+    to_world(R1, pts, np, off);
+    const double s3 = governor_scale(v1, w1, off, np, p.max_tcp_speed_mps);
+    v1 *= s3;
+    w1 *= s3;
+    s_min = std::min(s_min, s3);
+  }
+
+  // --- commit, finite-checked
+  s.r_P_m = r1;
+  s.q_P = q1;
+  s.v_P_mps = v1;
+  s.w_P_radps = w1;
+  if (!state_finite(s)) {
+    s = prev;
+    hold(p, in.walls, s, o);
+    o.non_finite = true;
+    return;
+  }
+  fill_kinematics(p, s, in.walls, o);
+  o.wall_force_w_n = wr.force_w_n;
+  o.damping_nspm = d_used;
+  o.governor_scale = s_min;
+  o.contained = contained;
+  if (!outputs_finite(o)) {
+    s = prev;
+    hold(p, in.walls, s, o);
+    o.non_finite = true;
+  }
+}
+
+}  // namespace control
+}  // namespace wtp
