@@ -1,0 +1,26 @@
+// Private helpers of the kinematics module (not part of the public API).
+#pragma once
+#include "wtp/kin.hpp"
+
+namespace wtp {
+namespace kin {
+namespace detail {
+
+/// cos and sin of the DH twists, computed once per public call.
+struct DhTrig {
+  double ca[6];
+  double sa[6];
+};
+
+DhTrig make_trig(const KinParams& kp);
+Pose base_frame();
+void apply_dh(Pose& T, double theta, double d, double a, double ca, double sa);
+Pose fk_flange(const KinParams& kp, const DhTrig& t, const Joints& q);
+void fk_frames(const KinParams& kp, const DhTrig& t, const Joints& q, std::array<Pose, 7>& frames);
+Pose jacobian(const KinParams& kp, const DhTrig& t, const Joints& q, const Pose& off, Mat6& J);
+/// Position distance (m) and rotation angle between R_a and R_b (rad), accurate near zero.
+void residual(const Pose& a, const Pose& b, double& ep, double& er);
+
+}  // namespace detail
+}  // namespace kin
+}  // namespace wtp
