@@ -1,0 +1,297 @@
+#!/bin/sh
+# Guest side of `make target-test`: runs inside the emulated box (qemu,
+# wtp.mode=emu wtp.test=1), started by board/init after the box bring-up.
+# Prints one "PASS name", "FAIL name (why)" or "SKIP name (why)" line per
+# check and a closing "target: N passed, N failed, N skipped"; the host
+# (scripts/target-test.sh) parses these lines from the serial log.
+#
+# wtp-specific checks are in wtp_tests() at the end (HOOK(wtp)): they run when
+# /usr/bin/wtp is in the image, else each prints SKIP; with wtp.require=1 on
+# the kernel command line a missing wtp is a failure instead.
+export PATH=/test/bin:/usr/sbin:/usr/bin:/sbin:/bin
+. /etc/wtp/board.conf
+CANIF=${CANIF:-$CAN_IF_EMU}
+T=/tmp/target-test
+mkdir -p $T
+P=0; F=0; S=0
+REQUIRE_WTP=0
+grep -qw 'wtp.require=1' /proc/cmdline && REQUIRE_WTP=1
+
+pass() { echo "PASS $1"; P=$((P + 1)); }
+fail() { echo "FAIL $1${2:+ ($2)}"; F=$((F + 1)); }
+skip() { echo "SKIP $1${2:+ ($2)}"; S=$((S + 1)); }
+info() { echo "INFO $*"; }
+check() {  # check NAME WHY-IF-FAILED COMMAND...
+  n=$1; why=$2; shift 2
+  if "$@"; then pass "$n"; else fail "$n" "$why"; fi
+}
+# float compare with busybox awk: within VALUE EXPECTED TOLERANCE
+within() { awk -v v="$1" -v e="$2" -v t="$3" 'BEGIN { d = v - e; if (d < 0) d = -d; exit !(v != "" && d <= t) }'; }
+kv() { echo "$2" | tr ' ' '\n' | sed -n "s/^$1=//p" | head -1; }  # kv KEY LINE
+uptime_s() { cut -d' ' -f1 /proc/uptime; }
+
+echo "target-test: start $(uptime_s) s after boot, kernel $(uname -r), wtp in image: $(sed -n 's/^wtp=//p' /etc/image-info)"
+
+# ---- kernel ----------------------------------------------------------------------
+t_realtime() {
+  rt=$(cat /sys/kernel/realtime 2>/dev/null)
+  info "uname -v: $(uname -v)"
+  [ "$rt" = 1 ] && uname -v | grep -q PREEMPT_RT
+}
+check kernel-preempt-rt "/sys/kernel/realtime=$(cat /sys/kernel/realtime 2>/dev/null)" t_realtime
+
+t_rt_knobs() {
+  iso=$(cat /sys/devices/system/cpu/isolated); nohz=$(cat /sys/devices/system/cpu/nohz_full)
+  rtr=$(cat /proc/sys/kernel/sched_rt_runtime_us); aff=$(cat /proc/irq/default_smp_affinity)
+  info "isolated=$iso nohz_full=$nohz sched_rt_runtime_us=$rtr irq_default_affinity=$aff cpus online $(cat /sys/devices/system/cpu/online)"
+  [ "$iso" = "$CONTROL_CPU" ] && [ "$nohz" = "$CONTROL_CPU" ] && [ "$rtr" = "$SCHED_RT_RUNTIME_US" ] &&
+    [ "$((0x$aff))" = "$((0x$HOUSEKEEPING_CPUMASK))" ]
+}
+check rt-knobs "isolcpus/nohz_full/sched_rt_runtime_us/irq affinity not as board.conf" t_rt_knobs
+
+t_modules() {
+  missing=""
+  for m in can can_raw can_dev vcan comedi comedi_test softdog; do
+    grep -q "^$m " /proc/modules || missing="$missing $m"
+  done
+  [ -z "$missing" ] || { echo "missing modules:$missing"; return 1; }
+  [ "$MOD_FAIL" = 0 ] || [ -z "$MOD_FAIL" ]
+}
+check modules-loaded "see /proc/modules" t_modules
+
+# ---- CAN -------------------------------------------------------------------------
+t_vcan_up() {
+  /usr/sbin/ip -d link show "$CANIF" | grep -q vcan && /usr/sbin/ip link show "$CANIF" | grep -q '<[^>]*UP'
+}
+check vcan0-up "$CANIF missing or down" t_vcan_up
+
+check crc8-j1850 "CRC-8 SAE J1850 of \"123456789\" is not 0x4B" pendant_send -c
+
+t_can_roundtrip() {
+  rm -f $T/rx $T/tx
+  timeout 10 candump -L -n 20 "$CANIF,181:7FF" > $T/rx 2>$T/rx.err &
+  dpid=$!
+  sleep 1
+  pendant_send -i "$CANIF" -v -s released:100,center+01:100 > $T/tx || return 1
+  wait $dpid
+  # candump -L: "(t) vcan0 181#..." - compare the frames, not the times
+  cut -d' ' -f2- $T/tx > $T/tx.f; cut -d' ' -f2- $T/rx > $T/rx.f
+  info "sent $(wc -l < $T/tx.f) frames, candump saw $(wc -l < $T/rx.f); first $(head -1 $T/rx.f) last $(tail -1 $T/rx.f)"
+  [ "$(wc -l < $T/tx.f)" -eq 20 ] && cmp -s $T/tx.f $T/rx.f
+}
+check can-roundtrip "candump did not see exactly what pendant_send sent" t_can_roundtrip
+
+# ---- Comedi ----------------------------------------------------------------------
+t_comedi_dev() {
+  [ -c /dev/comedi0 ] || return 1
+  info "/proc/comedi: $(grep -E '^ *0:' /proc/comedi | tr -s ' ')"
+  grep -Eq '^ *0: *comedi_test' /proc/comedi
+}
+check comedi-test-configured "/dev/comedi0 is not comedi_test" t_comedi_dev
+
+t_comedi_stream() {
+  # 1 s at 10 kHz of channels 0 (sawtooth), 1 (square), 2 (0 V)
+  comedi_stream -f /dev/comedi0 -s 0 -c 0,1,2 -r 0 -p 100000 -n 10000 > $T/ai 2>&1 || { cat $T/ai; return 1; }
+  sed 's/^/INFO /' $T/ai
+  head=$(grep '^comedi_stream:' $T/ai); c0=$(grep '^chan=0 ' $T/ai); c1=$(grep '^chan=1 ' $T/ai); c2=$(grep '^chan=2 ' $T/ai)
+  ok=0
+  [ "$(kv scan_begin_ns "$head")" = 100000 ] || { echo "scan period not 100000 ns"; ok=1; }
+  # square wave: +-1 V (comedi_test amplitude), 100 ms period = 500 scans per half period
+  within "$(kv high_v "$c1")" 1.0 0.01 && within "$(kv low_v "$c1")" -1.0 0.01 || { echo "square levels wrong"; ok=1; }
+  within "$(kv median_run "$c1")" 500 5 || { echo "square half period not 500 scans"; ok=1; }
+  [ "$(kv transitions "$c1")" -ge 18 ] || { echo "too few square transitions"; ok=1; }
+  # sawtooth: spans -1..+1 V; channel 2: 0 V
+  within "$(kv min_v "$c0")" -1.0 0.02 && within "$(kv max_v "$c0")" 1.0 0.02 || { echo "sawtooth range wrong"; ok=1; }
+  within "$(kv min_v "$c2")" 0 0.001 && within "$(kv max_v "$c2")" 0 0.001 || { echo "channel 2 not 0 V"; ok=1; }
+  return $ok
+}
+check comedi-stream-10khz-square "streaming read does not show the 1 V / 100 ms square wave" t_comedi_stream
+
+# ---- real time ---------------------------------------------------------------------
+t_cyclictest() {
+  # Figures only: TCG emulation latencies mean nothing.
+  cyclictest -m -q -p 80 -t 1 -a "$CONTROL_CPU" -i 1000 -D 5 > $T/ct 2>&1
+  rc=$?
+  sed 's/^/INFO cyclictest: /' $T/ct
+  [ $rc = 0 ] && grep -q 'Max:' $T/ct
+}
+check cyclictest-runs "cyclictest failed" t_cyclictest
+
+# ---- watchdog ----------------------------------------------------------------------
+t_softdog() {
+  [ -c /dev/watchdog ] || return 1
+  id=$(cat /sys/class/watchdog/watchdog0/identity); to=$(cat /sys/class/watchdog/watchdog0/timeout)
+  info "watchdog0: $id, timeout $to s, state $(cat /sys/class/watchdog/watchdog0/state)"
+  [ "$id" = "Software Watchdog" ] && [ "$to" = "$SOFTDOG_MARGIN_S" ] || return 1
+  # Arm it and stop it again with the magic close ('V'): emulation has no nowayout.
+  printf V > /dev/watchdog || return 1
+  [ "$(cat /sys/class/watchdog/watchdog0/state)" = inactive ]
+}
+check softdog "softdog missing, wrong margin or cannot be armed/stopped" t_softdog
+
+# ---- supervisor: restart with back-off and EMCY on the pendant bus -----------------
+t_supervisor() {
+  printf '#!/bin/sh\necho "fake wtp $*"\nexit 3\n' > $T/fake-wtp; chmod +x $T/fake-wtp
+  emcy=$(printf '%03X' $((0x080 + CAN_NODE_ID)))
+  timeout 15 candump -L -n 3 "$CANIF,$emcy:7FF" > $T/emcy &
+  dpid=$!
+  sleep 0.5
+  t0=$(uptime_s)
+  WTP_BIN_OVERRIDE=$T/fake-wtp WTP_MAX_RESTARTS=2 CANIF=$CANIF wtp-supervise /etc/wtp/box-emu.yaml > $T/sup 2>&1
+  src=$?
+  t1=$(uptime_s)
+  wait $dpid
+  sed 's/^/INFO /' $T/sup
+  sed 's/^/INFO emcy: /' $T/emcy
+  # 3 deaths: EMCY error code 0x6100, register 0x01, exit status 3, death count 1..3
+  exp=$(printf '%s#0061010301000000\n%s#0061010302000000\n%s#0061010303000000' "$emcy" "$emcy" "$emcy")
+  got=$(cut -d' ' -f3 $T/emcy)
+  el=$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')
+  info "supervisor: exit $src after $el s (back-off 1 + 2 s)"
+  [ "$src" = 1 ] && [ "$got" = "$exp" ] && awk -v e="$el" 'BEGIN { exit !(e >= 2.9 && e < 8) }'
+}
+check supervisor-restart-emcy "wtp-supervise did not restart with back-off and send EMCY" t_supervisor
+
+# =====================================================================================
+# HOOK(wtp): checks of the firmware itself in the emulated box. They need
+# /usr/bin/wtp (build/static/wtp) and, for the C4G exchange, /test/bin/c4g_sim
+# (build/static/c4g_sim). Names of the DBC signals they read (board/wtp.dbc):
+WTP_STATE_SIG=${WTP_STATE_SIG:-'^(box_?)?state$'}      # box state (VAL_ table or contract order)
+WTP_WRENCH_SIG=${WTP_WRENCH_SIG:-'^(fh|force|f)_?[xyz]$'}  # operator force at P, N
+# The c4g_sim command line (its CLI is owned by the simulator's author): it must
+# run the C4G side against 127.0.0.1:1000 for the given seconds, drive on, and
+# exit 0 only when every packet it sent was answered inside its cycle.
+C4G_SIM_CMD=${C4G_SIM_CMD:-'c4g_sim --host 127.0.0.1 --port 1000 --duration 12'}
+DBC=/etc/wtp/wtp.dbc
+STATES="boot drive_off ready guiding stopping fault playback"  # CONTRACT.md section 4 order
+# =====================================================================================
+wtp_skip_all() {
+  for n in wtp-check-config wtp-sensor-comedi-square wtp-heartbeat-10hz wtp-diagnostics \
+           wtp-pendant-guiding wtp-pendant-bad-crc wtp-c4g-sim-answered wtp-sigterm-exit; do
+    if [ "$REQUIRE_WTP" = 1 ]; then fail "$n" "$1"; else skip "$n" "$1"; fi
+  done
+}
+
+# states_between FILE T0 T1: the sequence of states decoded between times T0 and T1
+states_between() {
+  awk -v a="$2" -v b="$3" -v names="$STATES" '
+    BEGIN { n = split(names, nm, " ") }
+    $1 >= a && $1 <= b { s = ($4 != "") ? $4 : nm[$3 + 1]; if (s != last) { printf "%s ", s; last = s } }' "$1"
+}
+
+wtp_tests() {
+  if [ ! -x /usr/bin/wtp ]; then wtp_skip_all "wtp not in image"; return; fi
+  cfg=$WTP_CONFIG_EMU
+  # 1. the config of the emulated box is valid
+  wtp check --config "$cfg" > $T/check 2>&1
+  rc=$?; sed 's/^/INFO wtp check: /' $T/check | head -40
+  if [ $rc = 0 ]; then pass wtp-check-config; else fail wtp-check-config "wtp check exit $rc"; fi
+
+  # 2. one run: pendant frames from before the start, c4g_sim, wtp run, candump of everything
+  #    schedule: released 4 s (boot, C4G start-up, bias -> ready), center 1.5 s
+  #    (-> guiding), released 1.5 s (-> ready), center with bad CRC 1.5 s (never
+  #    guiding), released 1 s
+  timeout 16 candump -L "$CANIF" > $T/bus 2>/dev/null &
+  dump=$!
+  pendant_send -i "$CANIF" -m -s released:4000,center:1500,released:1500,center!:1500,released:1000 > $T/seg 2>&1 &
+  pend=$!
+  sim=""
+  if command -v c4g_sim >/dev/null; then
+    $C4G_SIM_CMD > $T/c4g 2>&1 &
+    sim=$!
+  fi
+  wtp run --config "$cfg" > $T/wtp.log 2>&1 &
+  wtp=$!
+  wait $pend
+  if [ -n "$sim" ]; then wait $sim; simrc=$?; fi
+  alive=0; kill -0 $wtp 2>/dev/null && alive=1
+  kill -TERM $wtp 2>/dev/null
+  i=0; while kill -0 $wtp 2>/dev/null && [ $i -lt 50 ]; do usleep 100000; i=$((i + 1)); done
+  if kill -0 $wtp 2>/dev/null; then kill -KILL $wtp; wrc=killed; else wait $wtp; wrc=$?; fi
+  kill $dump 2>/dev/null; wait $dump 2>/dev/null
+  tail -n 30 $T/wtp.log | sed 's/^/INFO wtp: /'
+  sed 's/^/INFO pendant: /' $T/seg
+
+  # heartbeat 0x700 + node id, 1 byte, every 100 ms
+  hb=$(printf '%03X' $((0x700 + CAN_NODE_ID)))
+  grep " $hb#" $T/bus | awk '{ t = substr($1, 2) + 0; if (n) { d = t - p; s += d } p = t; n++ }
+    END { if (n > 1) printf "%d %.4f\n", n, s / (n - 1); else print n, 0 }' > $T/hb
+  read -r nhb dt < $T/hb
+  info "heartbeat $hb: $nhb frames, mean interval $dt s"
+  if [ "$nhb" -ge 50 ] && within "$dt" 0.100 0.010; then pass wtp-heartbeat-10hz
+  else fail wtp-heartbeat-10hz "$nhb frames, mean interval $dt s"; fi
+
+  # diagnostics: every message the DBC says the box transmits shows up
+  if [ -r $DBC ]; then
+    ptx=$(awk -v IDS=1 -f /test/dbc_decode.awk $DBC /dev/null | awk '$1 == "181" { print $3 }')
+    missing=""; nmsg=0
+    for id in $(awk -v IDS=1 -f /test/dbc_decode.awk $DBC /dev/null | awk -v p="$ptx" '$3 != p { print $1 }'); do
+      idp=$(printf '%03X' $((0x$id)))
+      [ "$idp" = "$(printf '%03X' $((0x080 + CAN_NODE_ID)))" ] && continue  # EMCY only on faults
+      nmsg=$((nmsg + 1))
+      grep -q " $idp#" $T/bus || missing="$missing $idp"
+    done
+    info "diagnostics: $nmsg box messages in the DBC${missing:+, not seen:$missing}"
+    if [ "$nmsg" -gt 0 ] && [ -z "$missing" ]; then pass wtp-diagnostics; else fail wtp-diagnostics "not seen:${missing:- none in DBC}"; fi
+    awk -v SIG="$WTP_STATE_SIG" -f /test/dbc_decode.awk $DBC $T/bus > $T/state
+    awk -v SIG="$WTP_WRENCH_SIG" -f /test/dbc_decode.awk $DBC $T/bus > $T/wrench
+  else
+    fail wtp-diagnostics "no $DBC in the image"
+    : > $T/state; : > $T/wrench
+  fi
+
+  # sensor: channel 1's square wave (+-1 V, 100 ms) reaches the operator wrench
+  # through the calibration matrix: each force component alternates between two
+  # levels; seen in the 20 Hz diagnostics.
+  awk '{ v[$2] = v[$2] " " $3 } END { for (k in v) print k, v[k] }' $T/wrench | awk '
+    { n = NF - 1; mn = 1e30; mx = -1e30; ch = 0
+      for (i = 2; i <= NF; i++) { if ($i < mn) mn = $i; if ($i > mx) mx = $i }
+      mid = (mn + mx) / 2
+      for (i = 3; i <= NF; i++) if (($i > mid) != ($(i - 1) > mid)) ch++
+      printf "%s samples=%d min=%g max=%g changes=%d\n", $1, n, mn, mx, ch }' > $T/wrench.sum
+  sed 's/^/INFO wrench: /' $T/wrench.sum
+  if awk '$0 ~ /samples=/ { split($3, a, "="); split($4, b, "="); split($5, c, "=");
+          if (b[2] - a[2] > 1.0 && c[2] >= 10) ok = 1 } END { exit !ok }' $T/wrench.sum; then
+    pass wtp-sensor-comedi-square
+  else
+    fail wtp-sensor-comedi-square "no operator-force signal alternates by > 1 N"
+  fi
+
+  # pendant: valid frames move ready -> guiding -> ready; bad-CRC frames never guide
+  awk '{ k = ($4 != "") ? $4 : $3; if (k != last) print; last = k }' $T/state | head -20 | sed 's/^/INFO state: /'
+  set -- $(awk '/^segment/ { sub("t=", "", $5); printf "%s ", $5 }' $T/seg)
+  if [ $# -ge 5 ]; then
+    end=$(awk -v t="$5" 'BEGIN { print t + 1.0 }')
+    s_ready=$(states_between $T/state "$1" "$2")
+    s_guide=$(states_between $T/state "$2" "$3")
+    s_rel=$(states_between $T/state "$3" "$4")
+    s_bad=$(states_between $T/state "$(awk -v t="$4" 'BEGIN { print t + 0.1 }')" "$5")
+    info "states: released [$s_ready] center [$s_guide] released [$s_rel] bad-crc center [$s_bad]"
+    case " $s_ready" in *" ready "*) r1=0 ;; *) r1=1 ;; esac
+    case " $s_guide" in *" guiding "*) r2=0 ;; *) r2=1 ;; esac
+    case " $s_rel" in *" ready ") r3=0 ;; *) r3=1 ;; esac
+    if [ $r1 = 0 ] && [ $r2 = 0 ] && [ $r3 = 0 ]; then pass wtp-pendant-guiding
+    else fail wtp-pendant-guiding "ready [$s_ready] -> guiding [$s_guide] -> ready [$s_rel]"; fi
+    case " $s_bad" in *" guiding "*) fail wtp-pendant-bad-crc "guiding on bad-CRC frames" ;;
+      "") fail wtp-pendant-bad-crc "no state decoded" ;; *) pass wtp-pendant-bad-crc ;; esac
+  else
+    fail wtp-pendant-guiding "pendant_send did not run its schedule"
+    fail wtp-pendant-bad-crc "pendant_send did not run its schedule"
+  fi
+
+  # C4G exchange: c4g_sim on loopback, every packet answered for its whole run
+  if [ -z "$sim" ]; then
+    if [ "$REQUIRE_WTP" = 1 ]; then fail wtp-c4g-sim-answered "c4g_sim not in image"
+    else skip wtp-c4g-sim-answered "c4g_sim not in image"; fi
+  else
+    tail -n 10 $T/c4g | sed 's/^/INFO c4g_sim: /'
+    if [ "$simrc" = 0 ]; then pass wtp-c4g-sim-answered; else fail wtp-c4g-sim-answered "c4g_sim exit $simrc"; fi
+  fi
+
+  # wtp was running until the end and stopped cleanly on SIGTERM
+  if [ $alive = 1 ] && [ "$wrc" = 0 ]; then pass wtp-sigterm-exit
+  else fail wtp-sigterm-exit "alive at end: $alive, exit after SIGTERM: $wrc"; fi
+}
+wtp_tests
+
+echo "target: $P passed, $F failed, $S skipped"
