@@ -1,8 +1,8 @@
 # TEMPLATE - the box's wtp configuration (installed as /etc/wtp/box.yaml).
-# The config schema is still being written: keys marked "schema: TBD" are
-# placeholders until config/cell.yaml fixes them; the others are the fixed
-# keys of CONTRACT.md section 2. Physical values (tool, virtual tool, walls)
-# must follow config/cell.yaml, the paper's cell.
+# The config schema is still being written: the keys follow CONTRACT.md
+# section 2 and include/wtp/config.hpp as it stands; check with `wtp check`.
+# Physical values (tool, virtual tool, walls) must follow config/cell.yaml,
+# the paper's cell.
 board: cell                      # comedi + udp (C4G) + socketcan
 
 c4g:
@@ -13,14 +13,18 @@ c4g:
 can:
   interface: can0                # 1 Mbit/s, restart-ms 100 (board/init)
   node_id: 0x10                  # heartbeat 0x710, EMCY 0x090
+  heartbeat_ms: 100
+  diag_period_ms: 50
 
 sensor:
-  device: /dev/comedi0           # schema: TBD (NI PCI-6221 style board, ni_pcimio)
-  subdevice: 0                   # schema: TBD
-  channels: [0, 1, 2, 3, 4, 5]   # schema: TBD (SG0..SG5 of the SI-130-10)
-  range: 0                       # schema: TBD (+-10 V)
-  calibration: /etc/wtp/FT8578-SI-130-10.cal   # schema: TBD
+  comedi:                        # NI PCI-6221 style board (ni_pcimio)
+    device: /dev/comedi0
+    subdevice: 0                 # analog input
+    channels: [0, 1, 2, 3, 4, 5] # SG0..SG5 of the SI-130-10
+    range: 0                     # +-10 V
+    aref: diff
   deadband: {force: 0.0, torque: 0.0}
+  # calibration: built-in default, the ATI FT8578 UserAxis matrix
 
 robot:
   flange_to_sensor: {xyz: [0, 0, 0.0], rpy: [0, 0, 0]}
@@ -47,8 +51,12 @@ safety:
   max_tcp_speed: 0.25
   max_penetration: 0.02
 
-rt:                              # schema: TBD (DESIGN.md "Real-time setup")
+rt:
   enforce: true                  # board: cell - a missing RT right is an error
   cpu: 1                         # the isolated control core (board/cmdline.txt)
   priority: 80                   # SCHED_FIFO, below 99
-  watchdog: /dev/watchdog        # softdog, 10 s margin
+  lock_memory: true
+  dma_latency: true
+
+exec:
+  watchdog: /dev/watchdog        # softdog, 10 s margin (board/modules.txt)
