@@ -1,0 +1,203 @@
+// Layer 2: the safety supervisor (500 Hz slot "safety"), pure. It implements
+// the safety procedure of the paper's section 3.1 (drive power switched on
+// from outside the cell, three-position enabling device, 250 mm/s at flange
+// and TCP) as the box state machine of CONTRACT section 4, monitors every
+// fault of the contract's list and brings the robot to rest with a bounded
+// deceleration. It never switches drive power and never replaces the C4G's
+// wired safety chain: it is the monitored second channel.
+//
+// State machine (one call of safety_step per 2 ms control cycle):
+//
+//   boot --c4g link up--> drive_off --C4G drive on--> (bias window: state
+//   stays drive_off, take_bias = 1 for bias_time_s, then wait for bias_done)
+//   --> ready (robot held)
+//   ready --released seen in ready, then center--> guiding
+//   ready --play, device at center held since a release, program loaded--> playback
+//   guiding --play (same conditions)--> stopping --at rest--> playback
+//   guiding/playback --device not center | stop | program done--> stopping --at rest--> ready
+//   any state --fault entry--> stopping --at rest--> fault
+//   fault --reset, device released, no fault active--> ready
+//   ready --bias button, device released--> ready with a new bias window
+//
+// A device that goes panic -> center (position 3 -> 2) never enables motion
+// (IEC 60204-1 10.9): guiding needs a `released` seen in `ready` first, and
+// `play` needs center held continuously since a `released`.
+//
+// EMCY error codes (CANopen CiA 301 classes, CiA 402 where one fits; the low
+// byte refines the class where CiA 301 defines only the class):
+//
+// | fault               | code   | class                                     | error register bits |
+// |---------------------|--------|-------------------------------------------|---------------------|
+// | (reset / no error)  | 0x0000 | error reset                               | 0x00                |
+// | pendant_lost        | 0x8130 | life guard / heartbeat error              | 0x11 generic+comm   |
+// | pendant_invalid     | 0x8100 | communication, generic                    | 0x11 generic+comm   |
+// | c4g_link            | 0x7500 | additional modules: communication         | 0x11 generic+comm   |
+// | c4g_drive_off       | 0x9000 | external error (power off outside the box)| 0x81 generic+manuf  |
+// | c4g_following_error | 0x8611 | CiA 402 following error                   | 0x21 generic+profile|
+// | sensor_range        | 0x7301 | sensor: out of measuring range            | 0x81 generic+manuf  |
+// | sensor_saturated    | 0x7302 | sensor: channel saturated                 | 0x81 generic+manuf  |
+// | sensor_stuck        | 0x7303 | sensor: channel stuck                     | 0x81 generic+manuf  |
+// | sensor_nan          | 0x7304 | sensor: non-finite value                  | 0x81 generic+manuf  |
+// | sensor_read         | 0x7200 | measurement circuit (DAQ read)            | 0x81 generic+manuf  |
+// | speed_limit         | 0x8400 | velocity controller (speed > 1.02 limit)  | 0x21 generic+profile|
+// | penetration         | 0x8600 | positioning (beyond hard containment)     | 0x21 generic+profile|
+// | joint_limit         | 0x8612 | CiA 402 reference limit                   | 0x21 generic+profile|
+// | ik                  | 0x6100 | internal software (no IK solution)        | 0x21 generic+profile|
+// | overrun             | 0x6000 | device software (slot over budget)        | 0x81 generic+manuf  |
+// | non_finite          | 0xFF00 | device specific (non-finite reference)    | 0x81 generic+manuf  |
+//
+// The error register of an EMCY frame is the OR over every latched fault
+// (CiA 301 object 0x1001: bit 0 generic, bit 4 communication, bit 5 device
+// profile, bit 7 manufacturer specific).
+#pragma once
+#include <array>
+#include <cstdint>
+
+#include "wtp/math.hpp"
+#include "wtp/types.hpp"
+
+namespace wtp {
+
+/// Per-joint deceleration limits of the Smart SiX (CONTRACT sect. 5), rad/s^2.
+inline Joints default_max_joint_decel() { return (Joints() << 20, 20, 20, 35, 45, 45).finished(); }
+
+/// Safety parameters (the integrator maps `safety.*`, `sensor.*`, `exec.*` onto these).
+struct SafetyParams {
+  double stop_time_s = 0.1;             ///< s, (0, 1]: time to bring the robot to rest (safety.stop_time_s)
+  Joints max_joint_decel = default_max_joint_decel();  ///< rad/s^2, each > 0 (safety.max_joint_decel)
+  double bias_time_s = 0.1;             ///< s, > 0: bias window, take_bias is high this long (sensor.bias_window_s)
+  bool auto_bias = true;                ///< take the bias at drive-on (false: fixed bias, ready at drive-on)
+  double max_tcp_speed_mps = 0.25;      ///< m/s, (0, 0.25] (safety.max_tcp_speed)
+  double speed_fault_factor = 1.02;     ///< speed_limit fault above this x max_tcp_speed_mps (contract)
+  double max_penetration_m = 0.02;      ///< m, > 0 (safety.max_penetration)
+  double penetration_fault_factor = 1.02;  ///< penetration fault above this x max_penetration_m (contract)
+  int overrun_limit = 3;                ///< >= 1: a slot over budget this many times in a row -> overrun
+};
+
+/// Inputs of one safety cycle, all sampled in the same control cycle.
+struct SafetyInputs {
+  // Enabling device and pendant (PendantMonitor::sample of this cycle).
+  Enable enable = Enable::unknown;      ///< debounced enabling position (unknown: no valid frame)
+  uint8_t button_edges = 0;             ///< rising edges since the last cycle, bit i = Button(i)
+  bool pendant_lost = false;            ///< no valid pendant frame for can.pendant_timeout_ms
+  bool pendant_invalid = false;         ///< invalid pendant frame, or channels A/B disagreeing too long
+  // C4G link.
+  bool c4g_link_ok = false;             ///< cyclic exchange running (handshake done, no loss beyond the link's limit)
+  bool c4g_drive_on = false;            ///< the C4G reports DRIVE_ON
+  bool c4g_following_error = false;     ///< the C4G reports a following error (mode 508)
+  // Sensing chain.
+  FaultMask sensor_faults = 0;          ///< sensing chain fault bits (sensor_range..sensor_read; others ignored)
+  bool bias_done = false;               ///< the bias requested by the last take_bias window is complete
+  // Motion monitoring (from the references about to be sent).
+  double max_point_speed_mps = 0.0;     ///< m/s, >= 0: largest speed of P, flange, TCP
+  double max_penetration_m = 0.0;       ///< m, >= 0: largest penetration of TCP/flange behind any wall
+  bool joint_limit = false;             ///< a joint reference beyond its limit
+  bool ik_failed = false;               ///< inverse kinematics found no solution
+  int overrun_streak = 0;               ///< >= 0: longest current run of consecutive budget overruns of any slot
+  int overrun_slot = -1;                ///< index of that slot (EMCY detail), -1 none
+  bool non_finite = false;              ///< a non-finite value on the way to the robot
+  // Program.
+  bool program_loaded = false;          ///< a program is loaded for playback
+  bool program_done = false;            ///< playback reached its last point and is at rest
+  // Joint references (rad, rad/s): the ones sent to the C4G in the previous cycle, and the actual joints.
+  Joints q_ref_rad = Joints::Zero();    ///< last joint reference sent, rad
+  Joints dq_ref_rad = Joints::Zero();   ///< its velocity, rad/s
+  Joints q_actual_rad = Joints::Zero(); ///< actual joints reported by the C4G, rad
+};
+
+/// Stopping ramp (category 2 stop): from the reference and velocity at the
+/// start of stopping, every joint decelerates linearly with the same time
+/// scaling, q(t) = q0 + dq0 (t - t^2 / 2T) for t < T, so the joint-space path
+/// is kept, the velocity is continuous and there is no position step. T is
+/// the stop time (deceleration |dq0_i| / T), lengthened only if a joint would
+/// exceed its deceleration limit: T = max(t_stop, max_i |dq0_i| / a_max_i).
+class StopRamp {
+ public:
+  /// Starts a ramp from q0 (rad) and dq0 (rad/s). Non-finite dq0 is taken as 0.
+  void start(const Joints& q0, const Joints& dq0, const Joints& max_decel_rad_s2, double stop_time_s);
+  /// Advances by dt_s (> 0) and writes the reference of this cycle.
+  void step(double dt_s, Joints& q_rad, Joints& dq_rad);
+  /// True once the reference is at rest (elapsed >= duration).
+  bool done() const { return elapsed_s_ >= duration_s_ - 1e-12; }
+  /// Ramp duration T, s (0 when starting at rest).
+  double duration_s() const { return duration_s_; }
+  /// Time since start, s.
+  double elapsed_s() const { return elapsed_s_; }
+  /// Deceleration of joint i, rad/s^2 (|dq0_i| / T).
+  double decel_rad_s2(int i) const;
+  /// Final rest position, rad (q0 + dq0 T / 2).
+  Joints rest_rad() const { return q0_ + dq0_ * (0.5 * duration_s_); }
+
+ private:
+  Joints q0_ = Joints::Zero();
+  Joints dq0_ = Joints::Zero();
+  double duration_s_ = 0.0;
+  double elapsed_s_ = 0.0;
+};
+
+/// Bias sub-phase (the bias is not a box state).
+enum class BiasPhase : uint8_t { none = 0, window, waiting };
+
+/// Persistent state of the supervisor (value type; zero-initialised = boot).
+struct SafetyState {
+  BoxState state = BoxState::boot;  ///< current box state
+  BoxState after_stop = BoxState::ready;  ///< where stopping goes when at rest (ready, playback; fault wins)
+  FaultMask latched = 0;            ///< faults latched since the last reset
+  FaultMask prev_active = 0;        ///< active mask of the previous cycle (entry detection)
+  bool link_seen = false;           ///< the C4G link has been up at least once
+  bool drive_seen_on = false;       ///< the C4G has reported drive on at least once
+  bool bias_valid = false;          ///< a bias has been completed
+  BiasPhase bias_phase = BiasPhase::none;  ///< bias request in progress
+  double bias_elapsed_s = 0.0;      ///< s spent in the bias window
+  bool armed = false;               ///< `released` seen in ready (a center then starts guiding)
+  bool center_chain = false;        ///< device at center continuously since a `released`
+  Enable prev_enable = Enable::unknown;  ///< enabling position of the previous cycle
+  bool hold_valid = false;          ///< q_hold_rad is set
+  Joints q_hold_rad = Joints::Zero();    ///< rad: where the robot is held
+  StopRamp ramp;                    ///< active while state == stopping
+  uint32_t cycles = 0;              ///< cycles run
+};
+
+/// Outputs of one safety cycle.
+struct SafetyOutputs {
+  BoxState state = BoxState::boot;  ///< state after this cycle (log column `state`)
+  bool motion_allowed = false;      ///< guiding/playback: the admittance/playback references may be sent
+  bool hold = true;                 ///< send q_cmd_rad with zero velocity (robot held)
+  bool stopping = false;            ///< send q_cmd_rad / dq_cmd_rad of the stopping ramp
+  bool take_bias = false;           ///< sensing chain: average for the bias during this cycle
+  bool biasing = false;             ///< a bias is in progress (window or waiting): guiding refused
+  Joints q_cmd_rad = Joints::Zero();   ///< rad: reference to send when !motion_allowed
+  Joints dq_cmd_rad = Joints::Zero();  ///< rad/s: its velocity (0 on hold)
+  FaultMask faults_active = 0;      ///< faults detected in this cycle
+  FaultMask faults_latched = 0;     ///< faults latched since the last reset (includes active)
+  Fault fault = Fault::none;        ///< first latched fault in priority order (log column `fault`)
+  FaultMask new_faults = 0;         ///< fault entries of this cycle (one EMCY each)
+  std::array<uint16_t, kFaultCount> detail{};  ///< EMCY detail of each new fault (see fault_detail)
+  bool reset_accepted = false;      ///< a reset cleared the latched faults this cycle (EMCY 0x0000)
+};
+
+/// One safety cycle: fault detection, state transitions and the command
+/// replacing the references when motion is not allowed. Pure; dt_s > 0 is the
+/// control period (0.002 s). A fault reacts in the same call that sees it.
+void safety_step(const SafetyParams& p, const SafetyInputs& in, SafetyState& st, SafetyOutputs& out,
+                 double dt_s);
+
+/// Faults of this cycle from the inputs (used by safety_step; exposed for tests).
+FaultMask detect_faults(const SafetyParams& p, const SafetyInputs& in, const SafetyState& st);
+
+/// CANopen EMCY error code of a fault (table above); 0x0000 for Fault::none.
+uint16_t emcy_code(Fault f);
+/// CiA 301 error register bits contributed by a fault (bit 0 included).
+uint8_t error_register_bits(Fault f);
+/// Error register of a latched mask (OR over its faults; 0 when empty).
+uint8_t error_register(FaultMask latched);
+/// EMCY detail value of a fault entry: speed_limit mm/s, penetration 0.01 mm,
+/// overrun slot index, sensor faults the sensing mask's low 16 bits, else 0.
+uint16_t fault_detail(Fault f, const SafetyInputs& in);
+
+/// Mask of the sensing chain's faults (sensor_range..sensor_read).
+constexpr FaultMask kSensorFaultMask = fault_bit(Fault::sensor_range) | fault_bit(Fault::sensor_saturated) |
+                                       fault_bit(Fault::sensor_stuck) | fault_bit(Fault::sensor_nan) |
+                                       fault_bit(Fault::sensor_read);
+
+}  // namespace wtp

@@ -1,0 +1,299 @@
+// Safety supervisor: fault detection and the box state machine (paper sect.
+// 3.1, CONTRACT sect. 3-4). See include/wtp/safety.hpp for the transitions.
+#include <cmath>
+
+#include "wtp/safety.hpp"
+
+namespace wtp {
+namespace {
+
+bool edge(uint8_t edges, Button b) { return (edges >> static_cast<unsigned>(b)) & 1u; }
+
+bool finite_nonneg(double x) { return std::isfinite(x) && x >= 0.0; }
+
+void start_stopping(const SafetyParams& p, const SafetyInputs& in, SafetyState& st, BoxState after) {
+  const bool moving = st.state == BoxState::guiding || st.state == BoxState::playback;
+  Joints q0 = st.q_hold_rad;
+  Joints dq0 = Joints::Zero();
+  if (moving) {
+    // The ramp continues from the reference sent last cycle: no position step,
+    // velocity continuous.
+    if (all_finite(in.q_ref_rad)) {
+      q0 = in.q_ref_rad;
+      if (all_finite(in.dq_ref_rad)) dq0 = in.dq_ref_rad;
+    } else if (all_finite(in.q_actual_rad)) {
+      q0 = in.q_actual_rad;
+    }
+  }
+  st.ramp.start(q0, dq0, p.max_joint_decel, p.stop_time_s);
+  st.after_stop = after;
+  st.state = BoxState::stopping;
+  st.bias_phase = BiasPhase::none;  // an interrupted bias is not valid
+  st.bias_elapsed_s = 0.0;
+  st.armed = false;
+}
+
+void start_bias(SafetyState& st) {
+  st.bias_phase = BiasPhase::window;
+  st.bias_elapsed_s = 0.0;
+  st.armed = false;
+}
+
+// Advances a bias request; returns true on the cycle it completes.
+bool run_bias(const SafetyParams& p, const SafetyInputs& in, SafetyState& st, SafetyOutputs& out, double dt_s) {
+  if (st.bias_phase == BiasPhase::window) {
+    if (st.bias_elapsed_s < p.bias_time_s - 1e-9) {
+      out.take_bias = true;
+      st.bias_elapsed_s += dt_s;
+      return false;
+    }
+    st.bias_phase = BiasPhase::waiting;
+  }
+  if (st.bias_phase == BiasPhase::waiting && in.bias_done) {
+    st.bias_phase = BiasPhase::none;
+    st.bias_valid = true;
+    return true;
+  }
+  return false;
+}
+
+bool play_allowed(const SafetyInputs& in, const SafetyState& st) {
+  return edge(in.button_edges, Button::play) && in.enable == Enable::center && st.center_chain &&
+         in.program_loaded && st.bias_valid && st.bias_phase == BiasPhase::none;
+}
+
+}  // namespace
+
+FaultMask detect_faults(const SafetyParams& p, const SafetyInputs& in, const SafetyState& st) {
+  FaultMask m = 0;
+  if (in.pendant_lost) m |= fault_bit(Fault::pendant_lost);
+  if (in.pendant_invalid) m |= fault_bit(Fault::pendant_invalid);
+  if (st.link_seen && !in.c4g_link_ok) m |= fault_bit(Fault::c4g_link);
+  // Drive power is switched on from outside the cell, never by the box: a
+  // drive off after the first drive on is a fault (status only trusted with the link up).
+  if (st.drive_seen_on && in.c4g_link_ok && !in.c4g_drive_on) m |= fault_bit(Fault::c4g_drive_off);
+  if (in.c4g_following_error) m |= fault_bit(Fault::c4g_following_error);
+  m |= in.sensor_faults & kSensorFaultMask;
+  bool nonfinite = in.non_finite || !all_finite(in.q_ref_rad) || !all_finite(in.dq_ref_rad);
+  if (!finite_nonneg(in.max_point_speed_mps)) nonfinite = true;
+  else if (in.max_point_speed_mps > p.speed_fault_factor * p.max_tcp_speed_mps) m |= fault_bit(Fault::speed_limit);
+  if (!finite_nonneg(in.max_penetration_m)) nonfinite = true;
+  else if (in.max_penetration_m > p.penetration_fault_factor * p.max_penetration_m) m |= fault_bit(Fault::penetration);
+  if (in.joint_limit) m |= fault_bit(Fault::joint_limit);
+  if (in.ik_failed) m |= fault_bit(Fault::ik);
+  if (in.overrun_streak >= (p.overrun_limit < 1 ? 1 : p.overrun_limit)) m |= fault_bit(Fault::overrun);
+  if (nonfinite) m |= fault_bit(Fault::non_finite);
+  return m;
+}
+
+void safety_step(const SafetyParams& p, const SafetyInputs& in, SafetyState& st, SafetyOutputs& out, double dt_s) {
+  out = SafetyOutputs{};
+  if (!(std::isfinite(dt_s) && dt_s > 0.0)) dt_s = 0.002;
+  ++st.cycles;
+
+  // ---- fault detection: reacts in this very cycle
+  const FaultMask active = detect_faults(p, in, st);
+  out.new_faults = active & ~st.prev_active;
+  st.prev_active = active;
+  st.latched |= active;
+  for (int i = 1; i < kFaultCount; ++i)
+    if (out.new_faults & (FaultMask(1) << i)) out.detail[i] = fault_detail(static_cast<Fault>(i), in);
+  if (in.c4g_link_ok) st.link_seen = true;
+  if (in.c4g_link_ok && in.c4g_drive_on) st.drive_seen_on = true;
+
+  // ---- enabling device tracking
+  const Enable e = in.enable;
+  st.center_chain = (e == Enable::center) && (st.center_chain || st.prev_enable == Enable::released);
+  st.prev_enable = e;
+
+  // ---- hold reference
+  if (!st.hold_valid) {
+    if (all_finite(in.q_actual_rad)) { st.q_hold_rad = in.q_actual_rad; st.hold_valid = true; }
+    else if (all_finite(in.q_ref_rad)) { st.q_hold_rad = in.q_ref_rad; st.hold_valid = true; }
+  }
+  const bool held_state = st.state != BoxState::guiding && st.state != BoxState::playback &&
+                          st.state != BoxState::stopping;
+  // With the drive off the C4G ignores references: follow the actual joints so
+  // nothing jumps when the drive comes back.
+  if (held_state && !in.c4g_drive_on && all_finite(in.q_actual_rad)) st.q_hold_rad = in.q_actual_rad;
+  if (!held_state && st.state != BoxState::stopping && all_finite(in.q_ref_rad)) st.q_hold_rad = in.q_ref_rad;
+
+  bool stop_entered = false;
+  if (active != 0 && st.state != BoxState::stopping && st.state != BoxState::fault) {
+    // Every fault: stopping, then fault.
+    start_stopping(p, in, st, BoxState::fault);
+    stop_entered = true;
+  } else {
+    switch (st.state) {
+      case BoxState::boot:
+        if (in.c4g_link_ok) st.state = BoxState::drive_off;
+        if (st.state != BoxState::drive_off) break;
+        [[fallthrough]];
+      case BoxState::drive_off:
+        if (in.c4g_link_ok && in.c4g_drive_on) {
+          if (!p.auto_bias) st.bias_valid = true;
+          if (st.bias_valid && st.bias_phase == BiasPhase::none) {
+            st.state = BoxState::ready;
+            st.armed = false;  // a device already at center must be released first
+          } else {
+            if (st.bias_phase == BiasPhase::none) start_bias(st);
+            if (run_bias(p, in, st, out, dt_s)) { st.state = BoxState::ready; st.armed = false; }
+          }
+        }
+        break;
+      case BoxState::ready:
+        if (st.bias_phase != BiasPhase::none) {
+          run_bias(p, in, st, out, dt_s);
+          st.armed = false;
+          break;
+        }
+        if (edge(in.button_edges, Button::bias) && e == Enable::released) {
+          // Bias taken again only on the explicit button, device released.
+          start_bias(st);
+          run_bias(p, in, st, out, dt_s);
+          break;
+        }
+        if (e == Enable::released) st.armed = true;
+        else if (e != Enable::center) st.armed = false;
+        if (play_allowed(in, st)) {
+          st.state = BoxState::playback;
+          st.armed = false;
+        } else if (st.armed && e == Enable::center && st.bias_valid) {
+          st.state = BoxState::guiding;
+          st.armed = false;
+        }
+        break;
+      case BoxState::guiding:
+        if (e != Enable::center || edge(in.button_edges, Button::stop)) {
+          start_stopping(p, in, st, BoxState::ready);
+          stop_entered = true;
+        } else if (play_allowed(in, st)) {
+          start_stopping(p, in, st, BoxState::playback);  // playback starts from rest
+          stop_entered = true;
+        }
+        break;
+      case BoxState::playback:
+        if (e != Enable::center || edge(in.button_edges, Button::stop) || in.program_done) {
+          start_stopping(p, in, st, BoxState::ready);
+          stop_entered = true;
+        }
+        break;
+      case BoxState::stopping:
+        if (edge(in.button_edges, Button::stop) || e != Enable::center) st.after_stop = BoxState::ready;
+        break;
+      case BoxState::fault:
+        if (edge(in.button_edges, Button::reset) && e == Enable::released && active == 0) {
+          st.latched = 0;
+          out.reset_accepted = true;
+          st.armed = false;
+          st.bias_phase = BiasPhase::none;
+          if (!st.link_seen) st.state = BoxState::boot;
+          else if (!st.bias_valid || !st.drive_seen_on) st.state = BoxState::drive_off;
+          else st.state = BoxState::ready;
+        }
+        break;
+    }
+  }
+
+  // ---- stopping: bring the robot to rest along its path
+  if (st.state == BoxState::stopping) {
+    if (!stop_entered && st.ramp.done()) {
+      st.q_hold_rad = st.ramp.rest_rad();
+      st.hold_valid = true;
+      BoxState next = st.after_stop;
+      if (st.latched != 0) next = BoxState::fault;
+      if (next == BoxState::playback &&
+          !(e == Enable::center && st.center_chain && in.program_loaded))
+        next = BoxState::ready;
+      st.state = next;
+      st.armed = false;
+    } else {
+      st.ramp.step(dt_s, out.q_cmd_rad, out.dq_cmd_rad);
+      out.stopping = true;
+    }
+  }
+
+  // ---- outputs
+  out.state = st.state;
+  out.motion_allowed = st.state == BoxState::guiding || st.state == BoxState::playback;
+  if (out.motion_allowed) {
+    out.hold = false;
+    out.q_cmd_rad = all_finite(in.q_ref_rad) ? in.q_ref_rad : st.q_hold_rad;
+    out.dq_cmd_rad.setZero();
+  } else if (!out.stopping) {
+    out.hold = true;
+    out.q_cmd_rad = st.q_hold_rad;
+    out.dq_cmd_rad.setZero();
+  } else {
+    out.hold = false;
+  }
+  out.biasing = st.bias_phase != BiasPhase::none;
+  out.faults_active = active;
+  out.faults_latched = st.latched;
+  out.fault = first_fault(st.latched);
+}
+
+uint16_t emcy_code(Fault f) {
+  switch (f) {
+    case Fault::none: return 0x0000;
+    case Fault::pendant_lost: return 0x8130;
+    case Fault::pendant_invalid: return 0x8100;
+    case Fault::c4g_link: return 0x7500;
+    case Fault::c4g_drive_off: return 0x9000;
+    case Fault::c4g_following_error: return 0x8611;
+    case Fault::sensor_range: return 0x7301;
+    case Fault::sensor_saturated: return 0x7302;
+    case Fault::sensor_stuck: return 0x7303;
+    case Fault::sensor_nan: return 0x7304;
+    case Fault::sensor_read: return 0x7200;
+    case Fault::speed_limit: return 0x8400;
+    case Fault::penetration: return 0x8600;
+    case Fault::joint_limit: return 0x8612;
+    case Fault::ik: return 0x6100;
+    case Fault::overrun: return 0x6000;
+    case Fault::non_finite: return 0xFF00;
+  }
+  return 0xFF00;
+}
+
+uint8_t error_register_bits(Fault f) {
+  switch (f) {
+    case Fault::none: return 0x00;
+    case Fault::pendant_lost:
+    case Fault::pendant_invalid:
+    case Fault::c4g_link: return 0x11;  // generic + communication
+    case Fault::c4g_following_error:
+    case Fault::speed_limit:
+    case Fault::penetration:
+    case Fault::joint_limit:
+    case Fault::ik: return 0x21;  // generic + device profile
+    default: return 0x81;        // generic + manufacturer specific
+  }
+}
+
+uint8_t error_register(FaultMask latched) {
+  uint8_t r = 0;
+  for (int i = 1; i < kFaultCount; ++i)
+    if (latched & (FaultMask(1) << i)) r |= error_register_bits(static_cast<Fault>(i));
+  return r;
+}
+
+uint16_t fault_detail(Fault f, const SafetyInputs& in) {
+  auto sat16 = [](double x) -> uint16_t {
+    if (!std::isfinite(x) || x <= 0.0) return 0;
+    return x >= 65535.0 ? uint16_t(65535) : static_cast<uint16_t>(std::lround(x));
+  };
+  switch (f) {
+    case Fault::speed_limit: return sat16(in.max_point_speed_mps * 1000.0);  // mm/s
+    case Fault::penetration: return sat16(in.max_penetration_m * 1e5);      // 0.01 mm
+    case Fault::overrun: return in.overrun_slot < 0 ? uint16_t(0xFFFF) : static_cast<uint16_t>(in.overrun_slot & 0xFFFF);
+    case Fault::sensor_range:
+    case Fault::sensor_saturated:
+    case Fault::sensor_stuck:
+    case Fault::sensor_nan:
+    case Fault::sensor_read: return static_cast<uint16_t>(in.sensor_faults & 0xFFFF);
+    default: return 0;
+  }
+}
+
+}  // namespace wtp
