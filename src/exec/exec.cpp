@@ -1,0 +1,379 @@
+// Cyclic executive: table validation, statistics, pacers and the run loop.
+#include "wtp/exec.hpp"
+
+#include <cinttypes>
+#include <cmath>
+#include <cstring>
+
+namespace wtp {
+namespace exec {
+
+// ---------------------------------------------------------------- table checks
+
+const char* to_string(SpecError e) {
+  switch (e) {
+    case SpecError::ok: return "ok";
+    case SpecError::no_name: return "missing name";
+    case SpecError::bad_period: return "period_minor must divide 20, or be > 20 and a multiple of 10";
+    case SpecError::bad_phase: return "phase_minor must be < period_minor";
+    case SpecError::zero_budget: return "budget_us must be > 0";
+    case SpecError::duplicate_name: return "duplicate slot name";
+    case SpecError::no_function: return "slot function not set";
+  }
+  return "?";
+}
+
+namespace {
+uint64_t gcd_u64(uint64_t a, uint64_t b) {
+  while (b != 0) { uint64_t t = a % b; a = b; b = t; }
+  return a;
+}
+constexpr uint64_t kHyperCap = 1000000;  // minor frames scanned at most
+}  // namespace
+
+uint64_t worst_minor_budget_us(const SlotSpec* specs, size_t n, uint32_t* at_minor) {
+  uint64_t h = kMinorsPerMajor;
+  for (size_t i = 0; i < n; ++i) {
+    if (!period_ok(specs[i].period_minor)) continue;
+    const uint64_t p = specs[i].period_minor;
+    h = h / gcd_u64(h, p) * p;
+    if (h > kHyperCap) { h = kHyperCap; break; }
+  }
+  uint64_t worst = 0;
+  uint32_t worst_m = 0;
+  for (uint64_t g = 0; g < h; ++g) {
+    uint64_t sum = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const SlotSpec& s = specs[i];
+      if (period_ok(s.period_minor) && g % s.period_minor == s.phase_minor) sum += s.budget_us;
+    }
+    if (sum > worst) { worst = sum; worst_m = static_cast<uint32_t>(g % kMinorsPerMajor); }
+  }
+  if (at_minor) *at_minor = worst_m;
+  return worst;
+}
+
+std::vector<std::string> validate_table(const SlotSpec* specs, size_t n) {
+  std::vector<std::string> out;
+  char buf[256];
+  if (n == 0) out.emplace_back("slot table: empty");
+  if (n > kMaxSlots) {
+    std::snprintf(buf, sizeof buf, "slot table: more than %zu slots (got %zu)", kMaxSlots, n);
+    out.emplace_back(buf);
+    return out;
+  }
+  for (size_t i = 0; i < n; ++i) {
+    const SlotSpec& s = specs[i];
+    const char* name = (s.name && s.name[0]) ? s.name : "?";
+    const SpecError e = check_spec(s);
+    switch (e) {
+      case SpecError::ok: break;
+      case SpecError::no_name:
+        std::snprintf(buf, sizeof buf, "slot %zu: %s", i, to_string(e));
+        break;
+      case SpecError::bad_period:
+        std::snprintf(buf, sizeof buf, "slot %s: %s (got %u)", name, to_string(e), unsigned(s.period_minor));
+        break;
+      case SpecError::bad_phase:
+        std::snprintf(buf, sizeof buf, "slot %s: %s (got %u, period %u)", name, to_string(e),
+                      unsigned(s.phase_minor), unsigned(s.period_minor));
+        break;
+      default:
+        std::snprintf(buf, sizeof buf, "slot %s: %s (got %u)", name, to_string(e), unsigned(s.budget_us));
+        break;
+    }
+    if (e != SpecError::ok) out.emplace_back(buf);
+    if (s.name && s.name[0])
+      for (size_t j = 0; j < i; ++j)
+        if (specs[j].name && names_equal(s.name, specs[j].name)) {
+          std::snprintf(buf, sizeof buf, "slot %s: %s (also slot %zu)", name, to_string(SpecError::duplicate_name), j);
+          out.emplace_back(buf);
+          break;
+        }
+  }
+  uint32_t m = 0;
+  const uint64_t worst = worst_minor_budget_us(specs, n, &m);
+  if (worst > static_cast<uint64_t>(kMinorNs / 1000)) {
+    std::snprintf(buf, sizeof buf, "slot table: budgets of minor frame %u sum to more than %" PRId64 " us (got %" PRIu64 ")",
+                  m, kMinorNs / 1000, worst);
+    out.emplace_back(buf);
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------- histogram
+
+void LatencyHistogram::reset() {
+  std::memset(bins_, 0, sizeof bins_);
+  overflow_ = count_ = max_cycle_ = 0;
+  min_ns_ = max_ns_ = sum_ns_ = 0;
+}
+
+void LatencyHistogram::record(int64_t latency_ns, uint64_t cycle) {
+  if (latency_ns < 0) latency_ns = 0;
+  const int64_t b = latency_ns / 1000;
+  if (b < kBins) ++bins_[b]; else ++overflow_;
+  if (count_ == 0 || latency_ns < min_ns_) min_ns_ = latency_ns;
+  if (count_ == 0 || latency_ns > max_ns_) { max_ns_ = latency_ns; max_cycle_ = cycle; }
+  sum_ns_ += latency_ns;
+  ++count_;
+}
+
+int64_t LatencyHistogram::percentile_us(double q) const {
+  if (count_ == 0) return -1;
+  if (!(q > 0.0)) q = 0.0;
+  if (q > 1.0) q = 1.0;
+  uint64_t target = static_cast<uint64_t>(std::ceil(q * static_cast<double>(count_) - 1e-9));
+  if (target < 1) target = 1;
+  uint64_t cum = 0;
+  for (int b = 0; b < kBins; ++b) {
+    cum += bins_[b];
+    if (cum >= target) return b;
+  }
+  return (max_ns_ + 999) / 1000;
+}
+
+// ---------------------------------------------------------------- report
+
+void print_report(std::FILE* out, const ExecSnapshot& s) {
+  std::fprintf(out, "%-14s %5s %5s %7s %10s %9s %9s %9s %8s %5s %8s\n", "slot", "per", "ph", "bud_us", "runs",
+               "MIN_us", "MAX_us", "AVG_us", "OVR", "OVRc", "SLP");
+  for (size_t i = 0; i < s.n_slots && i < kMaxSlots; ++i) {
+    const SlotSpec& sp = s.specs[i];
+    const SlotStats& st = s.slots[i];
+    std::fprintf(out, "%-14s %5u %5u %7u %10" PRIu64 " %9.3f %9.3f %9.3f %8" PRIu64 " %5u %8" PRIu64 "\n",
+                 sp.name ? sp.name : "?", unsigned(sp.period_minor), unsigned(sp.phase_minor), unsigned(sp.budget_us),
+                 st.runs, st.min_ns / 1e3, st.max_ns / 1e3, st.mean_ns() / 1e3, st.overruns,
+                 unsigned(st.max_consecutive_overruns), st.slips);
+  }
+  const ExecCounters& c = s.exec;
+  std::fprintf(out,
+               "minor frames: run %" PRIu64 ", skipped %" PRIu64 ", busy >= 100 us %" PRIu64
+               ", max busy %.3f us at cycle %" PRIu64 "; major frames %" PRIu64 "\n",
+               c.minors_run, c.minors_skipped, c.minor_overruns, c.max_minor_busy_ns / 1e3, c.max_minor_busy_cycle,
+               c.majors);
+  const LatencyHistogram& h = s.latency;
+  if (h.count() == 0) {
+    std::fprintf(out, "wake latency: no samples\n");
+    return;
+  }
+  std::fprintf(out,
+               "wake latency: n %" PRIu64 ", min %.3f us, avg %.3f us, p50 %" PRId64 " us, p99 %" PRId64
+               " us, p99.9 %" PRId64 " us, max %.3f us at cycle %" PRIu64 ", >= 1000 us %" PRIu64 "\n",
+               h.count(), h.min_ns() / 1e3, h.mean_ns() / 1e3, h.percentile_us(0.5), h.percentile_us(0.99),
+               h.percentile_us(0.999), h.max_ns() / 1e3, h.max_cycle(), h.overflow());
+}
+
+// ---------------------------------------------------------------- pacers
+
+Wake ClockPacer::wait_minor(uint64_t /*cycle*/, int64_t nominal_ns) {
+  clock_.sleep_until(nominal_ns);
+  return Wake{nominal_ns, clock_.now_ns(), true};
+}
+
+Wake EventAlignedPacer::wait_minor(uint64_t cycle, int64_t nominal_ns) {
+  if (cycle % kMinorsPerMajor != 0) {
+    clock_.sleep_until(nominal_ns);
+    return Wake{nominal_ns, clock_.now_ns(), true};
+  }
+  const bool first = !started_;
+  started_ = true;
+  const int64_t deadline = nominal_ns + (first ? p_.startup_timeout_ns : p_.margin_ns);
+  int stale = 0;
+  for (;;) {
+    int64_t arrival = 0;
+    const bool got = fn_(user_, deadline, arrival);
+    const int64_t wake = clock_.now_ns();
+    if (got) {
+      if (synced_ && arrival < nominal_ns - p_.early_ns) {
+        // An old event (e.g. a late packet of the previous frame): not a time base.
+        stale_.fetch_add(1, std::memory_order_relaxed);
+        if (++stale <= p_.max_stale && wake < deadline) continue;
+      } else {
+        synced_ = true;
+        events_.fetch_add(1, std::memory_order_relaxed);
+        consecutive_missed_.store(0, std::memory_order_relaxed);
+        last_arrival_ns_.store(arrival, std::memory_order_relaxed);
+        return Wake{arrival, wake < arrival ? arrival : wake, true};
+      }
+    }
+    // Timeout: proceed on the clock.
+    missed_.fetch_add(1, std::memory_order_relaxed);
+    consecutive_missed_.fetch_add(1, std::memory_order_relaxed);
+    if (first) return Wake{wake, wake, false};  // no time base yet: start now
+    return Wake{nominal_ns, wake, false};
+  }
+}
+
+// ---------------------------------------------------------------- executive
+
+void ExecutiveCore::install(const SlotSpec* specs, size_t n, bool all_functions_set) {
+  n_ = n <= kMaxSlots ? n : kMaxSlots;
+  for (size_t i = 0; i < n_; ++i) {
+    specs_[i] = specs[i];
+    inject_ns_[i].store(0, std::memory_order_relaxed);
+    inject_runs_[i].store(0, std::memory_order_relaxed);
+  }
+  error_ = check_specs(specs, n, &bad_index_);
+  if (error_ == SpecError::ok && !all_functions_set) error_ = SpecError::no_function;
+  ok_ = error_ == SpecError::ok;
+  reset_stats();
+}
+
+int ExecutiveCore::slot_index(const char* name) const {
+  if (name == nullptr) return -1;
+  for (size_t i = 0; i < n_; ++i)
+    if (specs_[i].name && names_equal(specs_[i].name, name)) return static_cast<int>(i);
+  return -1;
+}
+
+bool ExecutiveCore::set_budget_us(size_t i, uint32_t budget_us) {
+  if (i >= n_ || budget_us == 0) return false;
+  specs_[i].budget_us = budget_us;
+  return true;
+}
+
+void ExecutiveCore::reset_stats() {
+  for (size_t i = 0; i < kMaxSlots; ++i) {
+    stats_[i] = SlotStats{};
+    pending_slips_[i] = 0;
+  }
+  counters_ = ExecCounters{};
+  latency_.reset();
+}
+
+void ExecutiveCore::snapshot(ExecSnapshot& out) const {
+  out.n_slots = n_;
+  out.specs = specs_;
+  out.slots = stats_;
+  out.exec = counters_;
+  out.latency = latency_;
+}
+
+void ExecutiveCore::print_report(std::FILE* out) const {
+  static ExecSnapshot s;  // exit-time helper; not for concurrent use
+  snapshot(s);
+  exec::print_report(out, s);
+}
+
+void ExecutiveCore::inject_extra_ns(size_t slot, int64_t ns, uint32_t runs) {
+  if (slot >= kMaxSlots) return;
+  inject_ns_[slot].store(ns > 0 ? ns : 0, std::memory_order_relaxed);
+  inject_runs_[slot].store(runs, std::memory_order_release);
+}
+
+int64_t ExecutiveCore::take_injection(size_t i) {
+  uint32_t runs = inject_runs_[i].load(std::memory_order_acquire);
+  if (runs == 0) return 0;
+  const int64_t ns = inject_ns_[i].load(std::memory_order_relaxed);
+  // A concurrent inject_extra_ns() wins over the decrement (the CAS then fails).
+  if (runs != kForever) inject_runs_[i].compare_exchange_strong(runs, runs - 1, std::memory_order_relaxed);
+  return ns;
+}
+
+void ExecutiveCore::record_wake(int64_t sched_ns, int64_t wake_ns) { latency_.record(wake_ns - sched_ns, cycle_); }
+
+void ExecutiveCore::run_minor(int64_t t_ns) {
+  const uint64_t g = cycle_;
+  if (!ok_) { ++cycle_; return; }
+  const uint32_t minor = static_cast<uint32_t>(g % kMinorsPerMajor);
+  const uint64_t major = g / kMinorsPerMajor;
+  const int64_t t_begin = timer_.now_ns();
+  int64_t t_prev = t_begin;
+  for (size_t i = 0; i < n_; ++i) {
+    const SlotSpec& s = specs_[i];
+    if (g % s.period_minor != s.phase_minor) continue;
+    const SlotTick tick{t_ns, static_cast<double>(s.period_minor) * kMinorS, minor,
+                        major, g, pending_slips_[i]};
+    call_slot(i, tick);
+    const int64_t extra = take_injection(i);
+    if (extra > 0) timer_.burn_ns(extra);
+    const int64_t t_end = timer_.now_ns();
+    const int64_t dur = t_end - t_prev;
+    t_prev = t_end;
+    SlotStats& st = stats_[i];
+    if (st.runs == 0 || dur < st.min_ns) st.min_ns = dur;
+    if (dur > st.max_ns) st.max_ns = dur;
+    st.last_ns = dur;
+    st.total_ns += dur;
+    ++st.runs;
+    if (dur > static_cast<int64_t>(s.budget_us) * 1000) {
+      ++st.overruns;
+      ++st.consecutive_overruns;
+      if (st.consecutive_overruns > st.max_consecutive_overruns) st.max_consecutive_overruns = st.consecutive_overruns;
+    } else {
+      st.consecutive_overruns = 0;
+    }
+    pending_slips_[i] = 0;
+  }
+  const int64_t busy = t_prev - t_begin;
+  if (busy >= kMinorNs) ++counters_.minor_overruns;
+  if (busy > counters_.max_minor_busy_ns) {
+    counters_.max_minor_busy_ns = busy;
+    counters_.max_minor_busy_cycle = g;
+  }
+  ++counters_.minors_run;
+  ++cycle_;
+}
+
+void ExecutiveCore::run_major(int64_t t0_ns) {
+  do {
+    run_minor(t0_ns + static_cast<int64_t>(cycle_ % kMinorsPerMajor) * kMinorNs);
+  } while (cycle_ % kMinorsPerMajor != 0);
+}
+
+namespace {
+// Number of g in [0, x) with g % p == ph (ph < p).
+uint64_t due_before(uint64_t x, uint64_t p, uint64_t ph) { return x > ph ? (x - ph - 1) / p + 1 : 0; }
+}  // namespace
+
+void ExecutiveCore::skip_to(uint64_t to) {
+  const uint64_t from = cycle_;
+  if (to <= from) return;
+  if (ok_)
+    for (size_t i = 0; i < n_; ++i) {
+      const uint64_t p = specs_[i].period_minor, ph = specs_[i].phase_minor;
+      const uint64_t c = due_before(to, p, ph) - due_before(from, p, ph);
+      stats_[i].slips += c;
+      pending_slips_[i] += static_cast<uint32_t>(c);
+    }
+  counters_.minors_skipped += to - from;
+  cycle_ = to;
+}
+
+void ExecutiveCore::skip_minors(uint64_t n) { skip_to(cycle_ + n); }
+
+uint64_t ExecutiveCore::run(Pacer& pacer, const std::atomic<bool>& stop, uint64_t max_majors) {
+  if (!ok_) return 0;
+  uint64_t anchor_cycle = cycle_;
+  int64_t anchor_ns = pacer.start();
+  uint64_t majors = 0;
+  bool first = true;
+  uint64_t cur_major = 0;
+  for (;;) {
+    const uint64_t g = cycle_;
+    const uint64_t major = g / kMinorsPerMajor;
+    if (first || major != cur_major) {
+      if (stop.load(std::memory_order_acquire)) break;
+      if (max_majors != 0 && majors >= max_majors) break;
+      ++majors;
+      ++counters_.majors;
+      cur_major = major;
+      first = false;
+    }
+    const int64_t nominal = anchor_ns + static_cast<int64_t>(g - anchor_cycle) * kMinorNs;
+    const Wake w = pacer.wait_minor(g, nominal);
+    if (w.sched_ns != nominal) { anchor_ns = w.sched_ns; anchor_cycle = g; }
+    if (w.record_latency) latency_.record(w.wake_ns - w.sched_ns, g);
+    run_minor(w.sched_ns);
+    // Skip every minor frame whose window [start, start + 100 us) is already over.
+    const int64_t now = pacer.now_ns();
+    const uint64_t next = g + 1;
+    const int64_t next_end = anchor_ns + static_cast<int64_t>(next - anchor_cycle + 1) * kMinorNs;
+    if (now >= next_end) skip_to(next + static_cast<uint64_t>((now - next_end) / kMinorNs) + 1);
+  }
+  return majors;
+}
+
+}  // namespace exec
+}  // namespace wtp

@@ -1,0 +1,202 @@
+// Real-time set-up: memory locking, prefaulting, scheduling, affinity, DMA latency.
+#include "wtp/rt.hpp"
+
+#include <alloca.h>
+#include <fcntl.h>
+#include <pthread.h>
+#include <sched.h>
+#include <signal.h>
+#include <sys/mman.h>
+#include <sys/resource.h>
+#include <sys/utsname.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdint>
+#include <cstring>
+
+namespace wtp {
+
+namespace {
+
+std::string errno_text(int e) { return std::string(std::strerror(e)) + " (errno " + std::to_string(e) + ")"; }
+
+long page_size() {
+  const long ps = sysconf(_SC_PAGESIZE);
+  return ps > 0 ? ps : 4096;
+}
+
+std::atomic<std::atomic<bool>*> g_stop_flag{nullptr};
+std::atomic<int> g_last_signal{0};
+static_assert(std::atomic<bool>::is_always_lock_free, "stop flag must be lock-free for a signal handler");
+static_assert(std::atomic<int>::is_always_lock_free, "signal number must be lock-free");
+
+extern "C" void on_stop_signal(int sig) {
+  g_last_signal.store(sig, std::memory_order_relaxed);
+  std::atomic<bool>* f = g_stop_flag.load(std::memory_order_relaxed);
+  if (f != nullptr) f->store(true, std::memory_order_release);
+}
+
+}  // namespace
+
+RtSetup::~RtSetup() {
+  if (dma_fd_ >= 0) close(dma_fd_);
+}
+
+void RtSetup::add_prefault(void* p, size_t bytes) {
+  if (p != nullptr && bytes > 0) bufs_.push_back(Buf{p, bytes});
+}
+
+void RtSetup::prefault(void* p, size_t bytes) {
+  if (p == nullptr || bytes == 0) return;
+  volatile unsigned char* b = static_cast<volatile unsigned char*>(p);
+  const size_t ps = static_cast<size_t>(page_size());
+  for (size_t i = 0; i < bytes; i += ps) b[i] = b[i];
+  b[bytes - 1] = b[bytes - 1];
+}
+
+void RtSetup::prefault_stack(size_t bytes) {
+  if (bytes == 0) return;
+  void* p = alloca(bytes);
+  std::memset(p, 0, bytes);
+  // Keep the compiler from dropping the stores.
+  asm volatile("" : : "r"(p) : "memory");
+}
+
+bool RtSetup::all_ok() const {
+  for (const RtItem& i : items_)
+    if (!i.ok) return false;
+  return true;
+}
+
+void RtSetup::print(std::FILE* out) const {
+  for (const RtItem& i : items_) std::fprintf(out, "rt: %-4s %-22s %s\n", i.ok ? "ok" : "FAIL", i.item.c_str(), i.detail.c_str());
+}
+
+bool RtSetup::apply(const RtParams& p) {
+  bool failed = false;  // a requested step failed
+  auto add = [&](const char* item, bool ok, std::string detail, bool counts = true) {
+    items_.push_back(RtItem{item, ok, std::move(detail)});
+    if (!ok && counts) failed = true;
+  };
+
+  // Kernel and /sys/kernel/realtime (informational unless require_rt_kernel).
+  {
+    utsname u{};
+    if (uname(&u) == 0) add("kernel", true, std::string(u.release) + " " + u.version);
+    char buf[16] = {0};
+    const int fd = open("/sys/kernel/realtime", O_RDONLY | O_CLOEXEC);
+    std::string detail;
+    if (fd < 0) {
+      detail = "absent (not a PREEMPT_RT kernel)";
+    } else {
+      const ssize_t n = read(fd, buf, sizeof buf - 1);
+      close(fd);
+      rt_kernel_ = n > 0 && buf[0] == '1';
+      size_t len = n > 0 ? static_cast<size_t>(n) : 0;
+      if (len > 0 && buf[len - 1] == '\n') --len;
+      detail = n > 0 ? "reads " + std::string(buf, len) : std::string("unreadable");
+    }
+    add("/sys/kernel/realtime", rt_kernel_ || !p.require_rt_kernel, detail, p.require_rt_kernel);
+  }
+
+  // Memory locking, then prefaulting (MCL_FUTURE locks what is touched next).
+  if (p.lock_memory) {
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
+      add("mlockall", true, "MCL_CURRENT|MCL_FUTURE");
+    } else {
+      const int e = errno;
+      rlimit rl{};
+      getrlimit(RLIMIT_MEMLOCK, &rl);
+      add("mlockall", false, errno_text(e) + ", RLIMIT_MEMLOCK " +
+                                 (rl.rlim_cur == RLIM_INFINITY ? std::string("unlimited") : std::to_string(rl.rlim_cur)));
+    }
+  } else {
+    add("mlockall", true, "not requested");
+  }
+  if (p.prefault_stack_bytes > 0) {
+    rlimit rl{};
+    const bool lim_ok = getrlimit(RLIMIT_STACK, &rl) != 0 || rl.rlim_cur == RLIM_INFINITY ||
+                        rl.rlim_cur > p.prefault_stack_bytes + 64 * 1024;
+    if (lim_ok) {
+      prefault_stack(p.prefault_stack_bytes);
+      add("stack prefault", true, std::to_string(p.prefault_stack_bytes / 1024) + " KiB touched");
+    } else {
+      add("stack prefault", false, "RLIMIT_STACK " + std::to_string(rl.rlim_cur) + " too small for " +
+                                       std::to_string(p.prefault_stack_bytes));
+    }
+  } else {
+    add("stack prefault", true, "not requested");
+  }
+  {
+    size_t total = 0;
+    for (const Buf& b : bufs_) { prefault(b.p, b.n); total += b.n; }
+    add("buffer prefault", true, std::to_string(bufs_.size()) + " buffers, " + std::to_string(total / 1024) + " KiB");
+  }
+
+  // Scheduling policy of this thread.
+  if (p.priority == 0) {
+    add("SCHED_FIFO", true, "not requested");
+  } else if (p.priority < 1 || p.priority > 98) {
+    add("SCHED_FIFO", false, "priority must be 1..98 (got " + std::to_string(p.priority) + ")");
+  } else {
+    sched_param sp{};
+    sp.sched_priority = p.priority;
+    const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    if (e == 0) add("SCHED_FIFO", true, "priority " + std::to_string(p.priority));
+    else add("SCHED_FIFO", false, "priority " + std::to_string(p.priority) + ": " + errno_text(e));
+  }
+
+  // CPU affinity of this thread.
+  if (p.cpu < 0) {
+    add("CPU affinity", true, "not requested");
+  } else if (p.cpu >= CPU_SETSIZE) {
+    add("CPU affinity", false, "cpu out of range (got " + std::to_string(p.cpu) + ")");
+  } else {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(p.cpu, &set);
+    const int e = pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+    if (e == 0) add("CPU affinity", true, "cpu " + std::to_string(p.cpu));
+    else add("CPU affinity", false, "cpu " + std::to_string(p.cpu) + ": " + errno_text(e));
+  }
+
+  // /dev/cpu_dma_latency = 0, held open.
+  if (!p.dma_latency) {
+    add("/dev/cpu_dma_latency", true, "not requested");
+  } else if (dma_fd_ >= 0) {
+    add("/dev/cpu_dma_latency", true, "already held at 0 us");
+  } else {
+    const int fd = open("/dev/cpu_dma_latency", O_RDWR | O_CLOEXEC);
+    if (fd < 0) {
+      add("/dev/cpu_dma_latency", false, "open: " + errno_text(errno));
+    } else {
+      const int32_t zero = 0;
+      if (write(fd, &zero, sizeof zero) != static_cast<ssize_t>(sizeof zero)) {
+        add("/dev/cpu_dma_latency", false, "write: " + errno_text(errno));
+        close(fd);
+      } else {
+        dma_fd_ = fd;
+        int32_t now = -1;
+        const bool rd = pread(fd, &now, sizeof now, 0) == static_cast<ssize_t>(sizeof now);
+        add("/dev/cpu_dma_latency", true,
+            std::string("held at 0 us") + (rd ? " (reads " + std::to_string(now) + ")" : ""));
+      }
+    }
+  }
+  return !(p.enforce && failed);
+}
+
+bool install_stop_signals(std::atomic<bool>& stop) {
+  g_stop_flag.store(&stop, std::memory_order_relaxed);
+  struct sigaction sa;
+  std::memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;
+  return sigaction(SIGINT, &sa, nullptr) == 0 && sigaction(SIGTERM, &sa, nullptr) == 0;
+}
+
+int last_stop_signal() { return g_last_signal.load(std::memory_order_relaxed); }
+
+}  // namespace wtp

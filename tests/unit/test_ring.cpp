@@ -1,0 +1,178 @@
+// SPSC ring and drain thread: full/empty behaviour, wrap-around, a
+// producer/consumer pair over 10^6 items, flush on stop, drop and block modes.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdint>
+#include <thread>
+#include <vector>
+
+#include "wtp/drain.hpp"
+#include "wtp/ring.hpp"
+
+using namespace wtp;
+
+namespace {
+
+TEST(Ring, FullAndEmpty) {
+  SpscRing<int, 8> r;
+  EXPECT_EQ(r.capacity(), 8u);
+  EXPECT_TRUE(r.empty());
+  int v = -1;
+  EXPECT_FALSE(r.try_pop(v));
+  EXPECT_EQ(v, -1);
+  for (int i = 0; i < 8; ++i) EXPECT_TRUE(r.try_push(i * 10));
+  EXPECT_EQ(r.size_approx(), 8u);
+  EXPECT_FALSE(r.try_push(99));  // full: refused, nothing overwritten
+  for (int i = 0; i < 8; ++i) {
+    ASSERT_TRUE(r.try_pop(v));
+    EXPECT_EQ(v, i * 10);
+  }
+  EXPECT_FALSE(r.try_pop(v));
+  EXPECT_TRUE(r.empty());
+}
+
+TEST(Ring, WrapAround) {
+  SpscRing<uint32_t, 4> r;
+  uint32_t next_in = 0, next_out = 0, v = 0;
+  // 3 in, 3 out, 250 times: the indices pass the capacity 187 times.
+  for (int k = 0; k < 250; ++k) {
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(r.try_push(next_in++));
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_TRUE(r.try_pop(v));
+      ASSERT_EQ(v, next_out++);
+    }
+  }
+  EXPECT_EQ(next_out, 750u);
+  // Fill exactly to capacity after wrapping: 4 fit, the 5th does not.
+  for (int i = 0; i < 4; ++i) EXPECT_TRUE(r.try_push(1000u + i));
+  EXPECT_FALSE(r.try_push(2000u));
+  for (uint32_t i = 0; i < 4; ++i) {
+    ASSERT_TRUE(r.try_pop(v));
+    EXPECT_EQ(v, 1000u + i);
+  }
+}
+
+struct Rec {
+  uint64_t seq = 0;
+  double payload[4] = {0, 0, 0, 0};
+};
+
+TEST(Ring, ProducerConsumerMillionItems) {
+  constexpr uint64_t kN = 1000000;
+  SpscRing<Rec, 1024> r;
+  uint64_t sum = 0, count = 0, out_of_order = 0, fulls = 0;
+  std::thread consumer([&] {
+    Rec x;
+    uint64_t expect = 1;
+    while (count < kN) {
+      if (r.try_pop(x)) {
+        if (x.seq != expect || x.payload[3] != static_cast<double>(x.seq)) ++out_of_order;
+        sum += x.seq;
+        ++count;
+        ++expect;
+      } else {
+        std::this_thread::yield();
+      }
+    }
+  });
+  for (uint64_t i = 1; i <= kN; ++i) {
+    Rec x;
+    x.seq = i;
+    x.payload[3] = static_cast<double>(i);
+    while (!r.try_push(x)) {
+      ++fulls;  // the caller counts a full ring
+      std::this_thread::yield();
+    }
+  }
+  consumer.join();
+  EXPECT_EQ(count, kN);
+  EXPECT_EQ(sum, kN * (kN + 1) / 2);  // 500000500000
+  EXPECT_EQ(out_of_order, 0u);
+  EXPECT_TRUE(r.empty());
+}
+
+TEST(Ring, PushBlockingAborts) {
+  SpscRing<int, 2> r;
+  ASSERT_TRUE(r.try_push(1));
+  ASSERT_TRUE(r.try_push(2));
+  std::atomic<bool> abort{true};
+  EXPECT_FALSE(r.push_blocking(3, &abort));
+  EXPECT_EQ(r.size_approx(), 2u);
+}
+
+TEST(Drain, FlushesEverythingOnStop) {
+  std::vector<uint64_t> got;
+  uint64_t at_final = 0;
+  int finals = 0;
+  DrainThread<Rec, 16384> d([&](const Rec& x) { got.push_back(x.seq); },
+                            [&] { at_final = got.size(); ++finals; });
+  ASSERT_TRUE(d.start());
+  for (uint64_t i = 0; i < 10000; ++i) {
+    Rec x;
+    x.seq = i;
+    ASSERT_TRUE(d.push(x));  // 10000 < 16384: never full
+  }
+  d.stop();
+  ASSERT_EQ(got.size(), 10000u);
+  for (uint64_t i = 0; i < 10000; ++i) ASSERT_EQ(got[i], i);
+  EXPECT_EQ(finals, 1);
+  EXPECT_EQ(at_final, 10000u);  // the final hook runs after the last record
+  EXPECT_EQ(d.pushed(), 10000u);
+  EXPECT_EQ(d.sunk(), 10000u);
+  EXPECT_EQ(d.dropped(), 0u);
+  d.stop();  // idempotent
+  EXPECT_EQ(finals, 1);
+}
+
+TEST(Drain, DropModeCountsFullRing) {
+  uint64_t n = 0;
+  DrainThread<int, 8> d([&](const int&) { ++n; });
+  for (int i = 0; i < 10; ++i) d.push(i);  // thread not started: 8 fit, 2 dropped
+  EXPECT_EQ(d.pushed(), 8u);
+  EXPECT_EQ(d.dropped(), 2u);
+  d.start();
+  d.stop();
+  EXPECT_EQ(n, 8u);
+}
+
+TEST(Drain, BlockModeNeverDrops) {
+  uint64_t n = 0, sum = 0;
+  bool in_order = true;
+  DrainParams p;
+  p.mode = DrainMode::block;
+  DrainThread<uint64_t, 16> d(
+      [&](const uint64_t& v) {
+        if (v != n) in_order = false;
+        sum += v;
+        ++n;
+      },
+      {}, {}, p);
+  d.start();
+  for (uint64_t i = 0; i < 100000; ++i) ASSERT_TRUE(d.push(i));
+  d.stop();
+  EXPECT_EQ(d.dropped(), 0u);
+  EXPECT_EQ(n, 100000u);
+  EXPECT_EQ(sum, 100000ull * 99999ull / 2);
+  EXPECT_TRUE(in_order);
+  // After stop the producer no longer blocks: a full ring drops.
+  for (int i = 0; i < 20; ++i) d.push(7);
+  EXPECT_EQ(d.dropped(), 4u);  // 16 fit in the (now undrained) ring
+}
+
+TEST(Drain, IdleHookRunsAfterBatches) {
+  std::atomic<int> idles{0};
+  uint64_t n = 0;
+  {
+    DrainThread<int, 64> d([&](const int&) { ++n; }, {}, [&] { idles.fetch_add(1); });
+    d.start();
+    for (int i = 0; i < 10; ++i) d.push(i);
+    d.stop();
+  }
+  EXPECT_EQ(n, 10u);
+  // The 10 records were consumed in 1..10 batches; the final batch on stop
+  // has no idle call, so 0..10 idle calls.
+  EXPECT_LE(idles.load(), 10);
+}
+
+}  // namespace

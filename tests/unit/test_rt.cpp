@@ -1,0 +1,182 @@
+// Real-time set-up report and stop signals. The set-up steps that would
+// change the test process's scheduling (SCHED_FIFO) are only exercised on
+// their validation path; outcomes that depend on host rights are checked for
+// consistency with what the host offers, not for a fixed result.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "wtp/clock.hpp"
+#include "wtp/exec.hpp"
+#include "wtp/rt.hpp"
+
+using namespace wtp;
+
+namespace {
+
+const RtItem* find(const RtSetup& s, const std::string& name) {
+  for (const RtItem& i : s.items())
+    if (i.item == name) return &i;
+  return nullptr;
+}
+
+RtParams nothing() {
+  RtParams p;
+  p.lock_memory = false;
+  p.prefault_stack_bytes = 0;
+  p.priority = 0;
+  p.cpu = -1;
+  p.dma_latency = false;
+  p.enforce = true;
+  return p;
+}
+
+bool rt_kernel_file_says_1() {
+  std::FILE* f = std::fopen("/sys/kernel/realtime", "r");
+  if (!f) return false;
+  const int c = std::fgetc(f);
+  std::fclose(f);
+  return c == '1';
+}
+
+TEST(Rt, NothingRequestedReportsEveryLine) {
+  RtSetup s;
+  EXPECT_TRUE(s.apply(nothing()));
+  const char* names[] = {"kernel", "/sys/kernel/realtime", "mlockall", "stack prefault", "buffer prefault",
+                         "SCHED_FIFO", "CPU affinity", "/dev/cpu_dma_latency"};
+  ASSERT_EQ(s.items().size(), 8u);
+  for (size_t i = 0; i < 8; ++i) EXPECT_EQ(s.items()[i].item, names[i]);
+  EXPECT_EQ(find(s, "mlockall")->detail, "not requested");
+  EXPECT_EQ(find(s, "SCHED_FIFO")->detail, "not requested");
+  EXPECT_TRUE(find(s, "/sys/kernel/realtime")->ok);  // informational unless required
+  EXPECT_EQ(s.realtime_kernel(), rt_kernel_file_says_1());
+  char* buf = nullptr;
+  size_t len = 0;
+  std::FILE* f = open_memstream(&buf, &len);
+  s.print(f);
+  std::fclose(f);
+  const std::string out(buf, len);
+  std::free(buf);
+  EXPECT_NE(out.find("rt: ok   mlockall"), std::string::npos) << out;
+  size_t lines = 0;
+  for (char c : out) lines += c == '\n';
+  EXPECT_EQ(lines, 8u);
+}
+
+TEST(Rt, BadPriorityFailsOnlyWhenEnforced) {
+  RtParams p = nothing();
+  p.priority = 99;  // 99 is reserved: 1..98
+  RtSetup a;
+  EXPECT_FALSE(a.apply(p));
+  const RtItem* i = find(a, "SCHED_FIFO");
+  ASSERT_NE(i, nullptr);
+  EXPECT_FALSE(i->ok);
+  EXPECT_NE(i->detail.find("1..98"), std::string::npos);
+  EXPECT_NE(i->detail.find("got 99"), std::string::npos);
+  EXPECT_FALSE(a.all_ok());
+  p.enforce = false;
+  RtSetup b;
+  EXPECT_TRUE(b.apply(p));  // reported, carries on
+  EXPECT_FALSE(b.all_ok());
+}
+
+TEST(Rt, AffinityToMissingCpuFails) {
+  RtParams p = nothing();
+  p.cpu = 1023;  // within CPU_SETSIZE, not present on this host
+  RtSetup s;
+  EXPECT_FALSE(s.apply(p));
+  EXPECT_FALSE(find(s, "CPU affinity")->ok);
+  p.cpu = 5000;  // beyond CPU_SETSIZE
+  RtSetup t;
+  EXPECT_FALSE(t.apply(p));
+  EXPECT_NE(find(t, "CPU affinity")->detail.find("out of range"), std::string::npos);
+}
+
+TEST(Rt, RequireRtKernel) {
+  RtParams p = nothing();
+  p.require_rt_kernel = true;
+  RtSetup s;
+  const bool rt = rt_kernel_file_says_1();
+  EXPECT_EQ(s.apply(p), rt);
+  EXPECT_EQ(find(s, "/sys/kernel/realtime")->ok, rt);
+}
+
+TEST(Rt, PrefaultStackAndBuffers) {
+  std::vector<unsigned char> big(1 << 20, 7);
+  RtParams p = nothing();
+  p.prefault_stack_bytes = 512 * 1024;
+  RtSetup s;
+  s.add_prefault(big.data(), big.size());
+  EXPECT_TRUE(s.apply(p));
+  EXPECT_EQ(find(s, "stack prefault")->detail, "512 KiB touched");
+  EXPECT_EQ(find(s, "buffer prefault")->detail, "1 buffers, 1024 KiB");
+  EXPECT_EQ(big[0], 7);  // prefault keeps the contents
+  EXPECT_EQ(big[big.size() - 1], 7);
+}
+
+TEST(Rt, LockAndDmaLatencyConsistentWithResult) {
+  RtParams p = nothing();
+  p.lock_memory = true;
+  p.dma_latency = true;
+  p.enforce = true;
+  {
+    RtSetup s;
+    const bool ok = s.apply(p);
+    EXPECT_EQ(ok, find(s, "mlockall")->ok && find(s, "/dev/cpu_dma_latency")->ok);
+    EXPECT_EQ(ok, s.all_ok());
+    if (find(s, "/dev/cpu_dma_latency")->ok) {
+      // Held open: the kernel's current request reads 0 through a second handle.
+      std::FILE* f = std::fopen("/dev/cpu_dma_latency", "rb");
+      if (f) {
+        int32_t v = -1;
+        if (std::fread(&v, sizeof v, 1, f) == 1) {
+          EXPECT_EQ(v, 0);
+        }
+        std::fclose(f);
+      }
+    }
+  }
+  munlockall();
+}
+
+// ------------------------------------------------------------ signals
+
+struct SigCtx {
+  uint64_t raise_at = 0;
+  int sig = SIGINT;
+};
+void sig_slot(SigCtx& c, const exec::SlotTick& t) {
+  if (t.cycle == c.raise_at) raise(c.sig);
+}
+constexpr exec::Slot<SigCtx> kSigTable[] = {{{"sig", 1, 0, 50}, &sig_slot}};
+
+TEST(RtSignals, SigtermSetsStopFlag) {
+  std::atomic<bool> stop{false};
+  ASSERT_TRUE(install_stop_signals(stop));
+  raise(SIGTERM);
+  EXPECT_TRUE(stop.load());
+  EXPECT_EQ(last_stop_signal(), SIGTERM);
+}
+
+TEST(RtSignals, SigintEndsRunAtFrameBoundary) {
+  std::atomic<bool> stop{false};
+  ASSERT_TRUE(install_stop_signals(stop));
+  SigCtx c;
+  c.raise_at = 30;  // inside major frame 1 -> the loop ends before cycle 40
+  VirtualClock clk;
+  exec::ClockPacer pacer(clk);
+  exec::Executive ex(kSigTable, c, clk);
+  EXPECT_EQ(ex.run(pacer, stop), 2u);
+  EXPECT_EQ(ex.next_cycle(), 40u);
+  EXPECT_EQ(last_stop_signal(), SIGINT);
+}
+
+}  // namespace
