@@ -224,6 +224,7 @@ copy_bin "$(command -v cyclictest)" "$TST" /test/bin/cyclictest
 C4G_SRC=""
 for c in "$BUILD/static/c4g_sim" "$BUILD/c4g_sim"; do [[ -x "$c" ]] && { C4G_SRC=$c; break; }; done
 if [[ -n "$C4G_SRC" ]]; then copy_bin "$C4G_SRC" "$TST" /test/bin/c4g_sim; else note "/test/bin/c4g_sim ABSENT (not built yet)"; fi
+[[ -f "$ROOT/config/c4g_sim.yaml" ]] && install -m 0644 "$ROOT/config/c4g_sim.yaml" "$TST/test/c4g_sim.yaml"
 
 # ---- 6. archives --------------------------------------------------------------------
 mkcpio() {  # $1 tree, $2 output .cpio.gz (owner root, sorted, fixed mtimes)

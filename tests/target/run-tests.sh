@@ -143,8 +143,8 @@ t_supervisor() {
   wait $dpid
   sed 's/^/INFO /' $T/sup
   sed 's/^/INFO emcy: /' $T/emcy
-  # 3 deaths: EMCY error code 0x6100, register 0x01, exit status 3, death count 1..3
-  exp=$(printf '%s#0061010301000000\n%s#0061010302000000\n%s#0061010303000000' "$emcy" "$emcy" "$emcy")
+  # 3 deaths: EMCY 0xFF01, register 0x81, state fault, exit status 3, death count 1..3
+  exp=$(printf '%s#01FF810005000301\n%s#01FF810005000302\n%s#01FF810005000303' "$emcy" "$emcy" "$emcy")
   got=$(cut -d' ' -f3 $T/emcy)
   el=$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')
   info "supervisor: exit $src after $el s (back-off 1 + 2 s)"
@@ -158,10 +158,11 @@ check supervisor-restart-emcy "wtp-supervise did not restart with back-off and s
 # (build/static/c4g_sim). Names of the DBC signals they read (board/wtp.dbc):
 WTP_STATE_SIG=${WTP_STATE_SIG:-'^(box_?)?state$'}      # box state (VAL_ table or contract order)
 WTP_WRENCH_SIG=${WTP_WRENCH_SIG:-'^(fh|force|f)_?[xyz]$'}  # operator force at P, N
-# The c4g_sim command line (its CLI is owned by the simulator's author): it must
-# run the C4G side against 127.0.0.1:1000 for the given seconds, drive on, and
-# exit 0 only when every packet it sent was answered inside its cycle.
-C4G_SIM_CMD=${C4G_SIM_CMD:-'c4g_sim --host 127.0.0.1 --port 1000 --duration 12'}
+# The C4G simulator (src/tools/c4g_sim_main.cpp): the C4G side against the box
+# on 127.0.0.1:1000, 11 s, drives on after its config's drive_on_delay_s; it
+# prints key=value statistics at exit (replies, missing_replies, bad_replies).
+C4G_SIM_CMD=${C4G_SIM_CMD:-'c4g_sim --config /test/c4g_sim.yaml --box 127.0.0.1:1000 --duration 11'}
+C4G_MIN_REPLIES=${C4G_MIN_REPLIES:-5000}                # 10 s at 500 Hz
 DBC=/etc/wtp/wtp.dbc
 STATES="boot drive_off ready guiding stopping fault playback"  # CONTRACT.md section 4 order
 # =====================================================================================
@@ -188,20 +189,23 @@ wtp_tests() {
   if [ $rc = 0 ]; then pass wtp-check-config; else fail wtp-check-config "wtp check exit $rc"; fi
 
   # 2. one run: pendant frames from before the start, c4g_sim, wtp run, candump of everything
-  #    schedule: released 4 s (boot, C4G start-up, bias -> ready), center 1.5 s
-  #    (-> guiding), released 1.5 s (-> ready), center with bad CRC 1.5 s (never
-  #    guiding), released 1 s
+  #    pendant schedule: released 4 s (wtp start, C4G start-up, drive on, bias
+  #    -> ready), center 1.5 s (-> guiding), released 1.5 s (-> ready), center
+  #    with bad CRC 1.5 s (never guiding), released 1 s; wtp starts 0.3 s after
+  #    the first pendant frame, c4g_sim 1 s after wtp, for 11 s.
   timeout 16 candump -L "$CANIF" > $T/bus 2>/dev/null &
   dump=$!
   pendant_send -i "$CANIF" -m -s released:4000,center:1500,released:1500,center!:1500,released:1000 > $T/seg 2>&1 &
   pend=$!
+  sleep 0.3
+  wtp run --config "$cfg" > $T/wtp.log 2>&1 &
+  wtp=$!
+  sleep 1
   sim=""
-  if command -v c4g_sim >/dev/null; then
+  if [ -x /test/bin/c4g_sim ] && [ -r /test/c4g_sim.yaml ]; then
     $C4G_SIM_CMD > $T/c4g 2>&1 &
     sim=$!
   fi
-  wtp run --config "$cfg" > $T/wtp.log 2>&1 &
-  wtp=$!
   wait $pend
   if [ -n "$sim" ]; then wait $sim; simrc=$?; fi
   alive=0; kill -0 $wtp 2>/dev/null && alive=1
@@ -284,8 +288,14 @@ wtp_tests() {
     if [ "$REQUIRE_WTP" = 1 ]; then fail wtp-c4g-sim-answered "c4g_sim not in image"
     else skip wtp-c4g-sim-answered "c4g_sim not in image"; fi
   else
-    tail -n 10 $T/c4g | sed 's/^/INFO c4g_sim: /'
-    if [ "$simrc" = 0 ]; then pass wtp-c4g-sim-answered; else fail wtp-c4g-sim-answered "c4g_sim exit $simrc"; fi
+    tail -n 16 $T/c4g | sed 's/^/INFO c4g_sim: /'
+    rep=$(sed -n 's/^replies=//p' $T/c4g); miss=$(sed -n 's/^missing_replies=//p' $T/c4g)
+    bad=$(sed -n 's/^bad_replies=//p' $T/c4g)
+    if [ "$simrc" = 0 ] && [ "${miss:-x}" = 0 ] && [ "${bad:-x}" = 0 ] && [ "${rep:-0}" -ge "$C4G_MIN_REPLIES" ]; then
+      pass wtp-c4g-sim-answered
+    else
+      fail wtp-c4g-sim-answered "c4g_sim exit $simrc, replies=$rep missing=$miss bad=$bad"
+    fi
   fi
 
   # wtp was running until the end and stopped cleanly on SIGTERM
