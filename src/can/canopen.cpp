@@ -1,0 +1,209 @@
+// CANopen heartbeat / EMCY and the diagnostics frames of board/wtp.dbc.
+#include <cmath>
+
+#include "wtp/can.hpp"
+
+namespace wtp {
+namespace {
+
+void put_u16(CanFrame& f, int byte, uint32_t v) {
+  f.data[byte] = static_cast<uint8_t>(v & 0xFF);
+  f.data[byte + 1] = static_cast<uint8_t>((v >> 8) & 0xFF);
+}
+void put_u24(CanFrame& f, int byte, uint32_t v) {
+  put_u16(f, byte, v & 0xFFFF);
+  f.data[byte + 2] = static_cast<uint8_t>((v >> 16) & 0xFF);
+}
+void put_u32(CanFrame& f, int byte, uint32_t v) {
+  put_u16(f, byte, v & 0xFFFF);
+  put_u16(f, byte + 2, v >> 16);
+}
+// Physical value -> raw unsigned, rounded, saturated to 0..max_raw (non-finite -> 0).
+uint32_t uraw(double x, double factor, uint32_t max_raw) {
+  if (!std::isfinite(x)) return 0;
+  const double r = std::round(x / factor);
+  if (r <= 0.0) return 0;
+  if (r >= static_cast<double>(max_raw)) return max_raw;
+  return static_cast<uint32_t>(r);
+}
+// Physical value -> raw int16 two's complement, rounded, saturated.
+uint32_t sraw16(double x, double factor) {
+  if (!std::isfinite(x)) return 0;
+  double r = std::round(x / factor);
+  if (r < -32768.0) r = -32768.0;
+  if (r > 32767.0) r = 32767.0;
+  return static_cast<uint16_t>(static_cast<int16_t>(r));
+}
+CanFrame frame(uint32_t id, uint8_t dlc) {
+  CanFrame f;
+  f.id = id;
+  f.dlc = dlc;
+  return f;
+}
+
+}  // namespace
+
+NmtState nmt_state_for(BoxState s, bool shutting_down) {
+  if (shutting_down) return NmtState::stopped;
+  switch (s) {
+    case BoxState::ready:
+    case BoxState::guiding:
+    case BoxState::stopping:
+    case BoxState::playback: return NmtState::operational;
+    default: return NmtState::pre_operational;
+  }
+}
+
+CanFrame encode_heartbeat(uint8_t node_id, NmtState s) {
+  CanFrame f = frame(kHeartbeatCanBase + (node_id & 0x7F), 1);
+  f.data[0] = static_cast<uint8_t>(s);
+  return f;
+}
+
+CanFrame encode_emcy(uint8_t node_id, Fault f, FaultMask latched, BoxState s, uint16_t detail) {
+  CanFrame c = frame(kEmcyCanBase + (node_id & 0x7F), 8);
+  const FaultMask m = f == Fault::none ? latched : (latched | fault_bit(f));
+  put_u16(c, 0, emcy_code(f));
+  c.data[2] = error_register(m);
+  c.data[3] = static_cast<uint8_t>(f);
+  c.data[4] = static_cast<uint8_t>(s);
+  c.data[5] = static_cast<uint8_t>(first_fault(m));
+  put_u16(c, 6, detail);
+  return c;
+}
+
+CanFrame encode_diag_state(const DiagSnapshot& s) {
+  CanFrame f = frame(kDiagStateId, 8);
+  f.data[0] = static_cast<uint8_t>(s.state);
+  f.data[1] = static_cast<uint8_t>(s.fault);
+  f.data[2] = static_cast<uint8_t>(s.enable);
+  f.data[3] = static_cast<uint8_t>((s.motion_allowed ? 0x01 : 0) | (s.hold ? 0x02 : 0) | (s.stopping ? 0x04 : 0) |
+                                   (s.biasing ? 0x08 : 0) | (s.program_loaded ? 0x10 : 0) |
+                                   (s.recording ? 0x20 : 0));
+  put_u32(f, 4, s.faults_active);
+  return f;
+}
+
+CanFrame encode_diag_motion(const DiagSnapshot& s) {
+  CanFrame f = frame(kDiagMotionId, 8);
+  put_u16(f, 0, uraw(s.tcp_speed_mps, 1e-4, 0xFFFF));
+  put_u16(f, 2, uraw(s.flange_speed_mps, 1e-4, 0xFFFF));
+  put_u16(f, 4, uraw(s.wall_mu_m, 1e-5, 0xFFFF));
+  put_u16(f, 6, uraw(s.damping_nspm, 0.1, 0xFFFF));
+  return f;
+}
+
+CanFrame encode_diag_force(const DiagSnapshot& s) {
+  CanFrame f = frame(kDiagForceId, 8);
+  for (int i = 0; i < 3; ++i) put_u16(f, 2 * i, sraw16(s.fh_n[i], 0.01));
+  put_u16(f, 6, uraw(s.wall_force_n, 0.01, 0xFFFF));
+  return f;
+}
+
+CanFrame encode_diag_torque(const DiagSnapshot& s) {
+  CanFrame f = frame(kDiagTorqueId, 6);
+  for (int i = 0; i < 3; ++i) put_u16(f, 2 * i, sraw16(s.th_nm[i], 0.001));
+  return f;
+}
+
+CanFrame encode_diag_slot(const DiagSnapshot& s, int index) {
+  CanFrame f = frame(kDiagSlotId, 8);
+  const int i = index < 0 ? 0 : (index >= kDiagMaxSlots ? kDiagMaxSlots - 1 : index);
+  const SlotDiag& d = s.slots[static_cast<size_t>(i)];
+  f.data[0] = static_cast<uint8_t>(i);
+  put_u16(f, 1, uraw(d.max_exec_us, 0.1, 0xFFFF));
+  put_u16(f, 3, uraw(d.budget_us, 0.1, 0xFFFF));
+  put_u24(f, 5, d.overruns & 0xFFFFFF);
+  return f;
+}
+
+CanFrame encode_diag_c4g(const DiagSnapshot& s) {
+  CanFrame f = frame(kDiagC4gId, 8);
+  put_u16(f, 0, s.c4g.rx_packets & 0xFFFF);
+  put_u16(f, 2, s.c4g.missed & 0xFFFF);
+  put_u16(f, 4, s.c4g.late & 0xFFFF);
+  put_u16(f, 6, s.c4g.seq_errors & 0xFFFF);
+  return f;
+}
+
+CanFrame encode_diag_bus(const DiagSnapshot& s) {
+  CanFrame f = frame(kDiagBusId, 8);
+  f.data[0] = s.can.state;
+  f.data[1] = static_cast<uint8_t>(s.can.tx_err > 255 ? 255 : s.can.tx_err);
+  f.data[2] = static_cast<uint8_t>(s.can.rx_err > 255 ? 255 : s.can.rx_err);
+  put_u16(f, 4, static_cast<uint32_t>(s.can.error_frames & 0xFFFF));
+  put_u16(f, 6, static_cast<uint32_t>(s.can.tx_dropped & 0xFFFF));
+  return f;
+}
+
+DiagScheduler::DiagScheduler(const DiagParams& p) : p_(p) {}
+
+bool DiagScheduler::due(Timer& t, int64_t now_ns) {
+  if (now_ns < t.next_ns) return false;
+  t.next_ns += t.period_ns;
+  if (t.next_ns <= now_ns) t.next_ns = now_ns + t.period_ns;  // fell behind: no burst
+  return true;
+}
+
+int DiagScheduler::step(int64_t now_ns, const DiagSnapshot& s, CanFrame* out, int cap) {
+  int n = 0;
+  auto push = [&](const CanFrame& f) {
+    if (n < cap) out[n++] = f;
+  };
+  pending_ |= s.emcy_new;
+  for (int i = 1; i < kFaultCount; ++i)
+    if (s.emcy_new & (FaultMask(1) << i)) detail_[static_cast<size_t>(i)] = s.emcy_detail[static_cast<size_t>(i)];
+  if (s.emcy_reset) pending_reset_ = true;
+
+  // EMCY first, in fault priority order; what does not fit stays pending.
+  for (int i = 1; i < kFaultCount && n < cap; ++i) {
+    const FaultMask b = FaultMask(1) << i;
+    if (!(pending_ & b)) continue;
+    push(encode_emcy(p_.node_id, static_cast<Fault>(i), s.faults_latched, s.state, detail_[static_cast<size_t>(i)]));
+    pending_ &= ~b;
+  }
+  if (pending_reset_ && n < cap && pending_ == 0) {
+    push(encode_emcy(p_.node_id, Fault::none, s.faults_latched, s.state, 0));
+    pending_reset_ = false;
+  }
+
+  auto sane = [](int64_t v, int64_t dflt) { return v > 0 ? v : dflt; };
+  if (!started_) {
+    started_ = true;
+    const int64_t d = sane(p_.diag_ns, 50'000'000), l = sane(p_.link_ns, 100'000'000);
+    hb_ = {sane(p_.heartbeat_ns, 100'000'000), now_ns + sane(p_.heartbeat_ns, 100'000'000)};
+    // Staggered phases so a step rarely sends more than a few frames.
+    state_ = {d, now_ns};
+    motion_ = {d, now_ns + d / 5};
+    force_ = {d, now_ns + 2 * d / 5};
+    torque_ = {d, now_ns + 3 * d / 5};
+    slot_ = {sane(p_.slot_ns, 20'000'000), now_ns + sane(p_.slot_ns, 20'000'000) / 2};
+    c4g_ = {l, now_ns + 7 * l / 10};
+    bus_ = {l, now_ns + 9 * l / 10};
+    push(encode_heartbeat(p_.node_id, NmtState::boot_up));  // CANopen boot-up message
+  } else if (due(hb_, now_ns)) {
+    push(encode_heartbeat(p_.node_id, nmt_state_for(s.state, s.shutting_down)));
+  }
+
+  const bool changed = s.state != last_state_ || s.fault != last_fault_ || s.enable != last_enable_;
+  if (due(state_, now_ns) || (p_.state_on_change && changed)) {
+    push(encode_diag_state(s));
+    last_state_ = s.state;
+    last_fault_ = s.fault;
+    last_enable_ = s.enable;
+  }
+  if (due(motion_, now_ns)) push(encode_diag_motion(s));
+  if (due(force_, now_ns)) push(encode_diag_force(s));
+  if (due(torque_, now_ns)) push(encode_diag_torque(s));
+  if (due(slot_, now_ns) && s.slot_count > 0) {
+    const int count = s.slot_count > kDiagMaxSlots ? kDiagMaxSlots : s.slot_count;
+    if (next_slot_ >= count) next_slot_ = 0;
+    push(encode_diag_slot(s, next_slot_));
+    next_slot_ = (next_slot_ + 1) % count;
+  }
+  if (due(c4g_, now_ns)) push(encode_diag_c4g(s));
+  if (due(bus_, now_ns)) push(encode_diag_bus(s));
+  return n;
+}
+
+}  // namespace wtp

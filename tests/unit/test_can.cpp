@@ -1,0 +1,455 @@
+// CAN codecs: CRC, pendant frame, PendantMonitor, heartbeat, EMCY, diagnostics scheduler.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <vector>
+
+#include "wtp/can.hpp"
+
+using namespace wtp;
+
+namespace {
+constexpr int64_t kMs = 1'000'000;
+uint8_t btn(Button b) { return static_cast<uint8_t>(1u << static_cast<unsigned>(b)); }
+CanFrame pframe(Enable a, Enable b, uint8_t buttons, uint8_t counter, bool bad_crc = false) {
+  PendantFrame f;
+  f.chan_a = enable_code(a);
+  f.chan_b = enable_code(b);
+  f.buttons = buttons;
+  f.counter = counter;
+  return encode_pendant(f, bad_crc);
+}
+// A pendant sending every 10 ms, fed into a monitor sampled every 2 ms.
+struct Stream {
+  PendantMonitor mon;
+  int64_t t_ns = 0;
+  uint8_t counter = 0;
+  PendantReading last;
+  Stream() : mon(PendantParams{}, 0) {}
+  // 10 ms: one frame then five samples; returns the OR of the readings' flags in `any`.
+  void period(Enable a, Enable b, uint8_t buttons, bool bad_crc = false, int counter_step = 1, bool send = true) {
+    counter = static_cast<uint8_t>((counter + counter_step) & 0xF);
+    if (send) mon.on_frame(pframe(a, b, buttons, counter, bad_crc), t_ns);
+    for (int i = 0; i < 5; ++i) {
+      last = mon.sample(t_ns);
+      any_invalid |= last.invalid;
+      any_center |= last.enable == Enable::center;
+      rising |= last.rising;
+      t_ns += 2 * kMs;
+    }
+  }
+  bool any_invalid = false, any_center = false;
+  uint8_t rising = 0;
+};
+}  // namespace
+
+TEST(Crc8J1850, CheckValue) {
+  const char* s = "123456789";
+  EXPECT_EQ(crc8_j1850(reinterpret_cast<const uint8_t*>(s), 9), 0x4B);
+}
+
+TEST(PendantCodec, EncodeLayout) {
+  const CanFrame f = pframe(Enable::center, Enable::center, btn(Button::record_point), 3);
+  EXPECT_EQ(f.id, 0x181u);
+  EXPECT_EQ(f.dlc, 8);
+  const uint8_t expect[8] = {0x05, 0x01, 0, 0, 0, 0, 0x03, 0x5F};  // CRC computed independently
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(f.data[i], expect[i]) << i;
+  const CanFrame g = pframe(Enable::panic, Enable::panic, btn(Button::bias), 15);
+  EXPECT_EQ(g.data[0], 0x0A);
+  EXPECT_EQ(g.data[1], 0x20);
+  EXPECT_EQ(g.data[6], 0x0F);
+  EXPECT_EQ(g.data[7], 0xF1);
+}
+
+TEST(PendantCodec, DecodeRejectsEveryMalformation) {
+  PendantFrame out;
+  CanFrame f = pframe(Enable::center, Enable::center, 0x3F, 7);
+  ASSERT_EQ(decode_pendant(f, out), PendantDecode::ok);
+  EXPECT_EQ(out.chan_a, 1);
+  EXPECT_EQ(out.chan_b, 1);
+  EXPECT_EQ(out.buttons, 0x3F);
+  EXPECT_EQ(out.counter, 7);
+  CanFrame g = f;
+  g.id = 0x182;
+  EXPECT_EQ(decode_pendant(g, out), PendantDecode::wrong_id);
+  g = f;
+  g.dlc = 7;
+  EXPECT_EQ(decode_pendant(g, out), PendantDecode::bad_dlc);
+  EXPECT_EQ(decode_pendant(pframe(Enable::center, Enable::center, 0, 7, true), out), PendantDecode::bad_crc);
+  g = f;
+  g.data[3] = 1;
+  g.data[7] = crc8_j1850(g.data.data(), 7);
+  EXPECT_EQ(decode_pendant(g, out), PendantDecode::bad_reserved);
+  g = f;
+  g.data[0] = 0x0F;  // code 3 on both channels
+  g.data[7] = crc8_j1850(g.data.data(), 7);
+  EXPECT_EQ(decode_pendant(g, out), PendantDecode::bad_channel);
+  g = f;
+  g.data[1] ^= 0x01;  // a flipped bit
+  EXPECT_EQ(decode_pendant(g, out), PendantDecode::bad_crc);
+}
+
+TEST(PendantMonitor, TimeoutIs50msAfterTheLastValidFrame) {
+  PendantMonitor m(PendantParams{}, 0);
+  EXPECT_FALSE(m.sample(49 * kMs).lost);  // grace from the start
+  EXPECT_TRUE(m.sample(50 * kMs).lost);
+  m.on_frame(pframe(Enable::released, Enable::released, 0, 1), 60 * kMs);
+  PendantReading r = m.sample(60 * kMs);
+  EXPECT_FALSE(r.lost);
+  EXPECT_EQ(r.enable, Enable::released);
+  EXPECT_FALSE(m.sample(109 * kMs).lost);
+  r = m.sample(110 * kMs);
+  EXPECT_TRUE(r.lost);
+  EXPECT_EQ(r.enable, Enable::unknown);
+  // bad-CRC frames are not valid frames: still lost
+  m.on_frame(pframe(Enable::center, Enable::center, 0, 2, true), 115 * kMs);
+  r = m.sample(115 * kMs);
+  EXPECT_TRUE(r.lost);
+  EXPECT_TRUE(r.invalid);
+}
+
+TEST(PendantMonitor, CounterStepsOneToThreeAccepted) {
+  PendantMonitor m(PendantParams{}, 0);
+  int64_t t = 0;
+  const uint8_t seq[] = {5, 6, 8, 11, 14, 1};  // steps 1, 2, 3, 3, 3 (wrap)
+  for (uint8_t c : seq) {
+    m.on_frame(pframe(Enable::released, Enable::released, 0, c), t);
+    EXPECT_FALSE(m.sample(t).invalid) << int(c);
+    t += 10 * kMs;
+  }
+  m.on_frame(pframe(Enable::released, Enable::released, 0, 1), t);  // step 0: stuck
+  EXPECT_TRUE(m.sample(t).invalid);
+  t += 10 * kMs;
+  m.on_frame(pframe(Enable::released, Enable::released, 0, 2), t);  // resynchronised, valid
+  EXPECT_FALSE(m.sample(t).invalid);
+  t += 10 * kMs;
+  m.on_frame(pframe(Enable::released, Enable::released, 0, 6), t);  // step 4
+  EXPECT_TRUE(m.sample(t).invalid);
+  EXPECT_EQ(m.counters().counter_errors, 2u);
+  EXPECT_EQ(m.counters().frames_ok, 7u);
+}
+
+TEST(PendantMonitor, CenterIsDebouncedOverTwoFrames) {
+  Stream s;
+  s.period(Enable::released, Enable::released, 0);
+  s.period(Enable::center, Enable::center, 0);
+  EXPECT_EQ(s.last.enable, Enable::released);  // first center frame: previous output kept
+  s.period(Enable::center, Enable::center, 0);
+  EXPECT_EQ(s.last.enable, Enable::center);
+  s.period(Enable::released, Enable::released, 0);
+  EXPECT_EQ(s.last.enable, Enable::released);  // leaving center is immediate
+}
+
+TEST(PendantMonitor, PanicToCenterNeverShowsReleased) {
+  Stream s;
+  s.period(Enable::panic, Enable::panic, 0);
+  EXPECT_EQ(s.last.enable, Enable::panic);
+  s.period(Enable::center, Enable::center, 0);
+  EXPECT_EQ(s.last.enable, Enable::panic);
+  s.period(Enable::center, Enable::center, 0);
+  EXPECT_EQ(s.last.enable, Enable::center);
+}
+
+TEST(PendantMonitor, ChannelDisagreementUsesTheLessPermissiveAndFaultsAfter20ms) {
+  Stream s;
+  s.period(Enable::center, Enable::center, 0);
+  s.period(Enable::center, Enable::center, 0);
+  ASSERT_EQ(s.last.enable, Enable::center);
+  // t = 20 ms: A center, B released
+  s.period(Enable::center, Enable::released, 0);
+  EXPECT_EQ(s.last.enable, Enable::released);
+  EXPECT_FALSE(s.any_invalid);
+  s.period(Enable::center, Enable::released, 0);  // 10..18 ms of disagreement
+  EXPECT_FALSE(s.any_invalid);
+  s.mon.on_frame(pframe(Enable::center, Enable::panic, 0, ++s.counter), s.t_ns);  // t0 + 20 ms
+  EXPECT_EQ(s.mon.sample(s.t_ns).enable, Enable::panic);
+  EXPECT_FALSE(s.mon.sample(s.t_ns).invalid);           // exactly 20 ms: allowed
+  EXPECT_TRUE(s.mon.sample(s.t_ns + 2 * kMs).invalid);  // more than 20 ms
+  EXPECT_EQ(s.mon.counters().disagree_faults, 1u);
+}
+
+TEST(PendantMonitor, ButtonRisingEdgesOnce) {
+  Stream s;
+  s.period(Enable::released, Enable::released, btn(Button::reset));  // first frame: level only
+  EXPECT_EQ(s.rising, 0);
+  s.period(Enable::released, Enable::released, btn(Button::reset) | btn(Button::stop));
+  EXPECT_EQ(s.rising, btn(Button::stop));
+  s.rising = 0;
+  s.period(Enable::released, Enable::released, btn(Button::reset) | btn(Button::stop));
+  s.period(Enable::released, Enable::released, 0);
+  EXPECT_EQ(s.rising, 0);
+  s.period(Enable::released, Enable::released, btn(Button::stop));
+  EXPECT_EQ(s.rising, btn(Button::stop));
+  // an edge is reported in exactly one sample
+  s.rising = 0;
+  PendantMonitor m(PendantParams{}, 0);
+  m.on_frame(pframe(Enable::released, Enable::released, 0, 1), 0);
+  m.on_frame(pframe(Enable::released, Enable::released, btn(Button::play), 2), 10 * kMs);
+  EXPECT_EQ(m.sample(10 * kMs).rising, btn(Button::play));
+  EXPECT_EQ(m.sample(12 * kMs).rising, 0);
+}
+
+TEST(PendantMonitor, BadCrcStuckCounterAndDisagreementNeverGiveCenter) {
+  {
+    Stream s;
+    for (int i = 0; i < 50; ++i) s.period(Enable::center, Enable::center, 0, true);
+    EXPECT_FALSE(s.any_center);
+    EXPECT_TRUE(s.last.invalid);
+    EXPECT_TRUE(s.last.lost);
+  }
+  {
+    Stream s;
+    s.period(Enable::released, Enable::released, 0);
+    for (int i = 0; i < 50; ++i) s.period(Enable::center, Enable::center, 0, false, 0);  // counter stuck
+    EXPECT_FALSE(s.any_center);
+    EXPECT_TRUE(s.any_invalid);
+  }
+  {
+    Stream s;
+    s.period(Enable::released, Enable::released, 0);
+    for (int i = 0; i < 50; ++i) s.period(Enable::center, Enable::released, 0);
+    EXPECT_FALSE(s.any_center);
+    EXPECT_TRUE(s.last.invalid);
+  }
+  {
+    Stream s;  // alternating: every other frame bad
+    for (int i = 0; i < 50; ++i) s.period(Enable::center, Enable::center, 0, i % 2 == 1);
+    EXPECT_FALSE(s.any_center);
+  }
+}
+
+TEST(PendantMonitor, SilenceThenRecoveryResynchronises) {
+  Stream s;
+  s.period(Enable::released, Enable::released, btn(Button::reset));
+  for (int i = 0; i < 6; ++i) s.period(Enable::released, Enable::released, 0, false, 1, false);
+  EXPECT_TRUE(s.last.lost);
+  s.rising = 0;
+  // counter jumped by 7 while silent and the button is held: accepted as a
+  // fresh start, no edge from the held level
+  s.period(Enable::released, Enable::released, btn(Button::reset), false, 1, true);
+  EXPECT_FALSE(s.last.lost);
+  EXPECT_FALSE(s.last.invalid);
+  EXPECT_EQ(s.rising, 0);
+  EXPECT_EQ(s.last.enable, Enable::released);
+}
+
+TEST(CanOpen, HeartbeatAndNmtMapping) {
+  const CanFrame h = encode_heartbeat(0x10, NmtState::operational);
+  EXPECT_EQ(h.id, 0x710u);
+  EXPECT_EQ(h.dlc, 1);
+  EXPECT_EQ(h.data[0], 0x05);
+  EXPECT_EQ(nmt_state_for(BoxState::boot, false), NmtState::pre_operational);
+  EXPECT_EQ(nmt_state_for(BoxState::drive_off, false), NmtState::pre_operational);
+  EXPECT_EQ(nmt_state_for(BoxState::fault, false), NmtState::pre_operational);
+  EXPECT_EQ(nmt_state_for(BoxState::ready, false), NmtState::operational);
+  EXPECT_EQ(nmt_state_for(BoxState::guiding, false), NmtState::operational);
+  EXPECT_EQ(nmt_state_for(BoxState::ready, true), NmtState::stopped);
+  EXPECT_EQ(static_cast<int>(NmtState::pre_operational), 0x7F);
+  EXPECT_EQ(static_cast<int>(NmtState::stopped), 0x04);
+}
+
+TEST(CanOpen, EmcyLayout) {
+  const FaultMask latched = fault_bit(Fault::sensor_stuck);
+  const CanFrame e = encode_emcy(0x10, Fault::pendant_lost, latched, BoxState::stopping, 0x1234);
+  EXPECT_EQ(e.id, 0x090u);
+  EXPECT_EQ(e.dlc, 8);
+  EXPECT_EQ(e.data[0], 0x30);  // 0x8130 little-endian
+  EXPECT_EQ(e.data[1], 0x81);
+  EXPECT_EQ(e.data[2], 0x91);  // generic | communication | manufacturer (sensor latched)
+  EXPECT_EQ(e.data[3], 1);     // pendant_lost
+  EXPECT_EQ(e.data[4], 4);     // stopping
+  EXPECT_EQ(e.data[5], 1);     // first latched: pendant_lost before sensor_stuck
+  EXPECT_EQ(e.data[6], 0x34);
+  EXPECT_EQ(e.data[7], 0x12);
+  const CanFrame r = encode_emcy(0x10, Fault::none, 0, BoxState::ready, 0);
+  EXPECT_EQ(r.data[0], 0);
+  EXPECT_EQ(r.data[1], 0);
+  EXPECT_EQ(r.data[2], 0);
+}
+
+TEST(CanOpen, EmcyCodesAreDistinctAndDocumented) {
+  const uint16_t expect[kFaultCount] = {0x0000, 0x8130, 0x8100, 0x7500, 0x9000, 0x8611, 0x7301, 0x7302, 0x7303,
+                                        0x7304, 0x7200, 0x8400, 0x8600, 0x8612, 0x6100, 0x6000, 0xFF00};
+  for (int i = 0; i < kFaultCount; ++i) {
+    EXPECT_EQ(emcy_code(static_cast<Fault>(i)), expect[i]) << to_string(static_cast<Fault>(i));
+    for (int j = 0; j < i; ++j) EXPECT_NE(emcy_code(static_cast<Fault>(i)), emcy_code(static_cast<Fault>(j)));
+  }
+}
+
+TEST(DiagScheduler, HeartbeatEvery100msAfterBootUp) {
+  DiagScheduler d;
+  DiagSnapshot s;
+  s.state = BoxState::ready;
+  std::vector<int64_t> hb;
+  std::vector<uint8_t> st;
+  CanFrame out[DiagScheduler::kMaxFramesPerStep];
+  for (int64_t t = 0; t <= 1000 * kMs; t += 2 * kMs) {
+    const int n = d.step(t, s, out, DiagScheduler::kMaxFramesPerStep);
+    for (int i = 0; i < n; ++i)
+      if (out[i].id == 0x710) {
+        hb.push_back(t);
+        st.push_back(out[i].data[0]);
+      }
+  }
+  ASSERT_EQ(hb.size(), 11u);  // 0 (boot-up), 100, ..., 1000 ms
+  EXPECT_EQ(st[0], 0x00);
+  for (size_t i = 1; i < hb.size(); ++i) {
+    EXPECT_EQ(hb[i] - hb[i - 1], 100 * kMs);
+    EXPECT_EQ(st[i], 0x05);
+  }
+}
+
+TEST(DiagScheduler, DiagnosticsRatesAndSlotMultiplex) {
+  DiagScheduler d;
+  DiagSnapshot s;
+  s.slot_count = 3;
+  int count[8] = {};
+  std::vector<int> slots;
+  CanFrame out[DiagScheduler::kMaxFramesPerStep];
+  for (int64_t t = 0; t < 1000 * kMs; t += 10 * kMs) {  // diag_tx at 100 Hz for 1 s
+    const int n = d.step(t, s, out, DiagScheduler::kMaxFramesPerStep);
+    for (int i = 0; i < n; ++i) {
+      if (out[i].id >= 0x290 && out[i].id <= 0x296) ++count[out[i].id - 0x290];
+      if (out[i].id == kDiagSlotId) slots.push_back(out[i].data[0]);
+    }
+  }
+  EXPECT_EQ(count[0], 20);  // 50 ms
+  EXPECT_EQ(count[1], 20);
+  EXPECT_EQ(count[2], 20);
+  EXPECT_EQ(count[3], 20);
+  EXPECT_EQ(count[4], 50);  // 20 ms
+  EXPECT_EQ(count[5], 10);  // 100 ms
+  EXPECT_EQ(count[6], 10);
+  ASSERT_GE(slots.size(), 6u);
+  for (size_t i = 0; i < slots.size(); ++i) EXPECT_EQ(slots[i], static_cast<int>(i % 3));
+}
+
+TEST(DiagScheduler, StateFrameAtOnceOnChange) {
+  DiagScheduler d;
+  DiagSnapshot s;
+  CanFrame out[DiagScheduler::kMaxFramesPerStep];
+  d.step(0, s, out, DiagScheduler::kMaxFramesPerStep);
+  int n = d.step(2 * kMs, s, out, DiagScheduler::kMaxFramesPerStep);
+  for (int i = 0; i < n; ++i) EXPECT_NE(out[i].id, kDiagStateId);
+  s.state = BoxState::guiding;
+  n = d.step(4 * kMs, s, out, DiagScheduler::kMaxFramesPerStep);
+  bool seen = false;
+  for (int i = 0; i < n; ++i)
+    if (out[i].id == kDiagStateId) seen = out[i].data[0] == 3;
+  EXPECT_TRUE(seen);
+}
+
+TEST(DiagScheduler, EmcyOnEachFaultEntryAndPendingWhenFull) {
+  DiagScheduler d;
+  DiagSnapshot s;
+  CanFrame out[DiagScheduler::kMaxFramesPerStep];
+  d.step(0, s, out, DiagScheduler::kMaxFramesPerStep);
+  s.emcy_new = fault_bit(Fault::c4g_link) | fault_bit(Fault::overrun);
+  s.emcy_detail[static_cast<int>(Fault::overrun)] = 4;
+  s.faults_latched = s.emcy_new;
+  s.state = BoxState::stopping;
+  int n = d.step(2 * kMs, s, out, 1);  // room for one frame only
+  ASSERT_EQ(n, 1);
+  EXPECT_EQ(out[0].id, 0x090u);
+  EXPECT_EQ(out[0].data[0] | (out[0].data[1] << 8), 0x7500);
+  EXPECT_EQ(d.emcy_pending(), fault_bit(Fault::overrun));
+  s.emcy_new = 0;
+  n = d.step(4 * kMs, s, out, DiagScheduler::kMaxFramesPerStep);
+  ASSERT_GE(n, 1);
+  EXPECT_EQ(out[0].id, 0x090u);
+  EXPECT_EQ(out[0].data[0] | (out[0].data[1] << 8), 0x6000);
+  EXPECT_EQ(out[0].data[6], 4);
+  int emcy = 0;
+  for (int64_t t = 6 * kMs; t < 300 * kMs; t += 2 * kMs) {
+    n = d.step(t, s, out, DiagScheduler::kMaxFramesPerStep);
+    for (int i = 0; i < n; ++i) emcy += out[i].id == 0x090u;
+  }
+  EXPECT_EQ(emcy, 0);  // nothing repeated without a new entry
+  s.emcy_reset = true;
+  s.faults_latched = 0;
+  n = d.step(300 * kMs, s, out, DiagScheduler::kMaxFramesPerStep);
+  ASSERT_GE(n, 1);
+  EXPECT_EQ(out[0].id, 0x090u);
+  EXPECT_EQ(out[0].data[0] | out[0].data[1], 0);
+}
+
+TEST(DiagScheduler, EmcyFromTheSafetyStepOnEveryFaultEntry) {
+  // closed loop: safety outputs -> snapshot -> scheduler, one EMCY per entry
+  SafetyParams p;
+  SafetyInputs in;
+  SafetyState st;
+  SafetyOutputs out;
+  in.c4g_link_ok = true;
+  in.c4g_drive_on = true;
+  in.enable = Enable::released;
+  in.bias_done = true;
+  DiagScheduler d;
+  DiagSnapshot s;
+  CanFrame frames[DiagScheduler::kMaxFramesPerStep];
+  std::vector<uint16_t> codes;
+  FaultMask acc = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const int64_t t = int64_t(k) * 2 * kMs;
+    in.joint_limit = (k >= 200 && k < 210) || (k >= 600 && k < 605);
+    in.c4g_following_error = k >= 900 && k < 950;
+    in.button_edges = (k == 400 || k == 800 || k == 1200) ? btn(Button::reset) : 0;
+    safety_step(p, in, st, out, 0.002);
+    acc |= out.new_faults;
+    s.emcy_reset |= out.reset_accepted;
+    for (int i = 0; i < kFaultCount; ++i)
+      if (out.new_faults & (1u << i)) s.emcy_detail[i] = out.detail[i];
+    if (k % 10 == 0) {  // diag_tx at 50 Hz
+      s.emcy_new = acc;
+      acc = 0;
+      s.state = out.state;
+      s.faults_latched = out.faults_latched;
+      const int n = d.step(t, s, frames, DiagScheduler::kMaxFramesPerStep);
+      s.emcy_reset = false;
+      for (int i = 0; i < n; ++i)
+        if (frames[i].id == 0x090u) codes.push_back(static_cast<uint16_t>(frames[i].data[0] | (frames[i].data[1] << 8)));
+    }
+  }
+  const std::vector<uint16_t> expect = {0x8612, 0x0000, 0x8612, 0x0000, 0x8611, 0x0000};
+  EXPECT_EQ(codes, expect);
+}
+
+TEST(DiagEncoders, ScalingRoundingAndSaturation) {
+  DiagSnapshot s;
+  s.tcp_speed_mps = 0.25;
+  s.flange_speed_mps = 100.0;  // saturates
+  s.wall_mu_m = -0.001;        // negative -> 0
+  s.damping_nspm = std::nan("");
+  CanFrame f = encode_diag_motion(s);
+  EXPECT_EQ(f.data[0] | (f.data[1] << 8), 2500);
+  EXPECT_EQ(f.data[2] | (f.data[3] << 8), 0xFFFF);
+  EXPECT_EQ(f.data[4] | (f.data[5] << 8), 0);
+  EXPECT_EQ(f.data[6] | (f.data[7] << 8), 0);
+  s.fh_n = Vec3(-1.0, 400.0, 12.345);
+  f = encode_diag_force(s);
+  EXPECT_EQ(f.data[0], 0x9C);  // -100 = 0xFF9C
+  EXPECT_EQ(f.data[1], 0xFF);
+  EXPECT_EQ(f.data[2] | (f.data[3] << 8), 32767);
+  EXPECT_EQ(f.data[4] | (f.data[5] << 8), 1235);  // 1234.5 rounds away from zero
+  s.state = BoxState::playback;
+  s.fault = Fault::ik;
+  s.enable = Enable::center;
+  s.motion_allowed = true;
+  s.program_loaded = true;
+  s.faults_active = fault_bit(Fault::ik) | fault_bit(Fault::non_finite);
+  f = encode_diag_state(s);
+  EXPECT_EQ(f.data[0], 6);
+  EXPECT_EQ(f.data[1], 14);
+  EXPECT_EQ(f.data[2], 1);
+  EXPECT_EQ(f.data[3], 0x11);
+  EXPECT_EQ(f.data[4], 0x00);
+  EXPECT_EQ(f.data[5], 0x40);  // bit 14
+  EXPECT_EQ(f.data[6], 0x01);  // bit 16
+  s.slots[2] = SlotDiag{12.34, 50.0, 0x123456};
+  f = encode_diag_slot(s, 2);
+  EXPECT_EQ(f.data[0], 2);
+  EXPECT_EQ(f.data[1] | (f.data[2] << 8), 123);
+  EXPECT_EQ(f.data[3] | (f.data[4] << 8), 500);
+  EXPECT_EQ(f.data[5], 0x56);
+  EXPECT_EQ(f.data[6], 0x34);
+  EXPECT_EQ(f.data[7], 0x12);
+}
