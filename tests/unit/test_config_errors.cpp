@@ -1,0 +1,511 @@
+// Bad configurations: every error reported with the exact key path, line and
+// column (hand-counted on the numbered base below), all problems at once, and
+// no partial state on failure.
+#include <gtest/gtest.h>
+
+#include <sstream>
+#include <vector>
+
+#include "wtp/config.hpp"
+
+using namespace wtp;
+
+namespace {
+
+// A complete valid config; the comment at the right of each line is its line number.
+const char* const kBase[] = {
+    "board: sim",                                               // 1
+    "c4g:",                                                     // 2
+    "  bind: 0.0.0.0",                                          // 3
+    "  port: 1000",                                             // 4
+    "  peer: 192.168.0.2",                                      // 5
+    "can:",                                                     // 6
+    "  interface: can0",                                        // 7
+    "  node_id: 0x10",                                          // 8
+    "sensor:",                                                  // 9
+    "  deadband: {force: 0.0, torque: 0.0}",                    // 10
+    "  comedi:",                                                // 11
+    "    channels: [0, 1, 2, 3, 4, 5]",                         // 12
+    "    aref: diff",                                           // 13
+    "  limits: {force: [130, 130, 400], torque: [10, 10, 10]}", // 14
+    "  bias: auto",                                             // 15
+    "robot:",                                                   // 16
+    "  flange_to_sensor: {xyz: [0, 0, 0.0], rpy: [0, 0, 0]}",   // 17
+    "tool:",                                                    // 18
+    "  mass: 1.0",                                              // 19
+    "  com: [0, 0, 0.05]",                                      // 20
+    "  grasp: {xyz: [0, 0, 0.10], rpy: [0, 0, 0]}",             // 21
+    "  tcp:   {xyz: [0, 0, 0.15], rpy: [0, 0, 0]}",             // 22
+    "virtual_tool:",                                            // 23
+    "  mass: 50.0",                                             // 24
+    "  inertia: [0.05, 0.05, 0.05]",                            // 25
+    "  com: [0, 0, 0]",                                         // 26
+    "  gravity: false",                                         // 27
+    "  damping:",                                               // 28
+    "    translational: 50.0",                                  // 29
+    "    rotational: 10.0",                                     // 30
+    "  variable_damping:",                                      // 31
+    "    d_min: 50.0",                                          // 32
+    "    d_max: 100.0",                                         // 33
+    "    v_min: 0.010",                                         // 34
+    "    v_max: 0.040",                                         // 35
+    "    fit: v_max",                                           // 36
+    "  speed_limit:",                                           // 37
+    "    v_safe: 0.25",                                         // 38
+    "    d_safe: 800.0",                                        // 39
+    "    dv_safe: 0.01",                                        // 40
+    "walls:",                                                   // 41
+    "  - {name: front, point: [1.1, 0, 0], normal: [-1, 0, 0], stiffness: 5000, damping: 1000, max_force: 50}",  // 42
+    "  - {name: left, point: [0, 0.4, 0], normal: [0, -1, 0], stiffness: 5000, damping: 1000, max_force: 50}",   // 43
+    "safety:",                                                  // 44
+    "  max_tcp_speed: 0.25",                                    // 45
+    "  max_penetration: 0.02",                                  // 46
+    "rt:",                                                      // 47
+    "  priority: 80",                                           // 48
+    "program:",                                                 // 49
+    "  record_rate_hz: 50",                                     // 50
+    "log:",                                                     // 51
+    "  max_bytes: 100e6",                                       // 52
+};
+constexpr int kLines = sizeof(kBase) / sizeof(kBase[0]);
+
+// The base with some lines replaced (line -> text); text "" with drop = removed.
+struct Cfg {
+  std::vector<std::string> lines{kBase, kBase + kLines};
+  Cfg& set(int line, const std::string& text) {
+    lines[static_cast<std::size_t>(line - 1)] = text;
+    return *this;
+  }
+  Cfg& drop(int line) {
+    lines.erase(lines.begin() + (line - 1));
+    return *this;
+  }
+  Cfg& insert_after(int line, const std::string& text) {
+    lines.insert(lines.begin() + line, text);
+    return *this;
+  }
+  std::string text() const {
+    std::string s;
+    for (const std::string& l : lines) s += l + "\n";
+    return s;
+  }
+};
+
+// A config with recognisable values: a failed load must leave it untouched.
+Config sentinel() {
+  Config c;
+  c.can.node_id = 99;
+  c.virtual_tool.mass = 123.0;
+  c.walls.push_back(WallConfig{});
+  c.walls.back().name = "sentinel";
+  c.source = "sentinel";
+  return c;
+}
+
+bool untouched(const Config& c) {
+  return c.can.node_id == 99 && c.virtual_tool.mass == 123.0 && c.walls.size() == 1 && c.walls[0].name == "sentinel" &&
+         c.source == "sentinel" && c.hash.empty();
+}
+
+// Loads `text`, expects failure with an error at `path` line:col (col 0 = not checked).
+::testing::AssertionResult fails_at(const std::string& text, const std::string& path, int line, int col,
+                                    std::size_t count = 0) {
+  Config c = sentinel();
+  Diagnostics d;
+  if (load_config_string(text, "bad.yaml", c, d)) return ::testing::AssertionFailure() << "loaded";
+  if (!untouched(c)) return ::testing::AssertionFailure() << "partial state written";
+  const Diagnostic* x = d.find(path);
+  if (!x) return ::testing::AssertionFailure() << "no error at " << path << ", got:\n" << d.str();
+  if (x->file != "bad.yaml" || x->mark.line != line || (col && x->mark.col != col))
+    return ::testing::AssertionFailure() << "wrong position, wanted " << line << ":" << col << ", got " << x->str();
+  if (count && d.size() != count)
+    return ::testing::AssertionFailure() << "wanted " << count << " errors, got:\n" << d.str();
+  return ::testing::AssertionSuccess() << x->str();
+}
+
+}  // namespace
+
+TEST(ConfigErrors, BaseIsValid) {
+  Config c;
+  Diagnostics d;
+  ASSERT_TRUE(load_config_string(Cfg().text(), "base.yaml", c, d)) << d.str();
+  EXPECT_EQ(c.can.node_id, 0x10);
+  EXPECT_EQ(c.walls.size(), 2u);
+}
+
+TEST(ConfigErrors, HexNodeIdAccepted) {
+  Config c;
+  Diagnostics d;
+  ASSERT_TRUE(load_config_string(Cfg().set(8, "  node_id: 0x7F").text(), "hex.yaml", c, d)) << d.str();
+  EXPECT_EQ(c.can.node_id, 127);
+  ASSERT_TRUE(load_config_string(Cfg().set(8, "  node_id: 42").text(), "dec.yaml", c, d)) << d.str();
+  EXPECT_EQ(c.can.node_id, 42);
+}
+
+// --- out of range / wrong type, one problem each (exact message checked for some)
+
+TEST(ConfigErrors, NodeIdOutOfRange) {
+  EXPECT_TRUE(fails_at(Cfg().set(8, "  node_id: 0x80").text(), "can.node_id", 8, 12, 1));
+  EXPECT_TRUE(fails_at(Cfg().set(8, "  node_id: 0").text(), "can.node_id", 8, 12, 1));
+  Config c;
+  Diagnostics d;
+  load_config_string(Cfg().set(8, "  node_id: 0x80").text(), "bad.yaml", c, d);
+  EXPECT_EQ(d.str(), "bad.yaml:8:12: can.node_id: must be in [1, 127] (got 0x80)\n");
+}
+
+TEST(ConfigErrors, PortOutOfRange) { EXPECT_TRUE(fails_at(Cfg().set(4, "  port: 70000").text(), "c4g.port", 4, 9, 1)); }
+
+TEST(ConfigErrors, PortNotAnInteger) { EXPECT_TRUE(fails_at(Cfg().set(4, "  port: 10.5").text(), "c4g.port", 4, 9, 1)); }
+
+TEST(ConfigErrors, BindNotIpv4) { EXPECT_TRUE(fails_at(Cfg().set(3, "  bind: 300.1.2.3").text(), "c4g.bind", 3, 9, 1)); }
+
+TEST(ConfigErrors, PeerNotIpv4) { EXPECT_TRUE(fails_at(Cfg().set(5, "  peer: robot").text(), "c4g.peer", 5, 9, 1)); }
+
+TEST(ConfigErrors, BoardUnknownName) {
+  EXPECT_TRUE(fails_at(Cfg().set(1, "board: simulator").text(), "board", 1, 8, 1));
+}
+
+TEST(ConfigErrors, BoardPerPortUnknownImplementation) {
+  // "board: {sensor: comedi, " is 24 characters
+  EXPECT_TRUE(fails_at(Cfg().set(1, "board: {sensor: comedi, c4g: tcp, can: sim}").text(), "board.c4g", 1, 30, 1));
+}
+
+TEST(ConfigErrors, BoardPerPortMissingPort) {
+  EXPECT_TRUE(fails_at(Cfg().set(1, "board: {sensor: comedi, c4g: udp}").text(), "board.can", 1, 8, 1));
+}
+
+TEST(ConfigErrors, VirtualMassNegative) {
+  Config c;
+  Diagnostics d;
+  EXPECT_FALSE(load_config_string(Cfg().set(24, "  mass: -5").text(), "bad.yaml", c, d));
+  EXPECT_EQ(d.str(), "bad.yaml:24:9: virtual_tool.mass: must be in (0, 10000] (got -5)\n");
+}
+
+TEST(ConfigErrors, VirtualMassWrongType) {
+  EXPECT_TRUE(fails_at(Cfg().set(24, "  mass: heavy").text(), "virtual_tool.mass", 24, 9, 1));
+  EXPECT_TRUE(fails_at(Cfg().set(24, "  mass: [50]").text(), "virtual_tool.mass", 24, 9, 1));
+  EXPECT_TRUE(fails_at(Cfg().set(24, "  mass: \"50\"").text(), "virtual_tool.mass", 24, 9, 1));
+  EXPECT_TRUE(fails_at(Cfg().set(24, "  mass: .nan").text(), "virtual_tool.mass", 24, 9, 1));
+}
+
+TEST(ConfigErrors, InertiaWrongLength) {
+  EXPECT_TRUE(fails_at(Cfg().set(25, "  inertia: [0.05, 0.05]").text(), "virtual_tool.inertia", 25, 12, 1));
+}
+
+TEST(ConfigErrors, InertiaElementNotPositive) {
+  EXPECT_TRUE(fails_at(Cfg().set(25, "  inertia: [0.05, 0, 0.05]").text(), "virtual_tool.inertia[1]", 25, 19, 1));
+}
+
+TEST(ConfigErrors, GravityNotBool) {
+  EXPECT_TRUE(fails_at(Cfg().set(27, "  gravity: yes").text(), "virtual_tool.gravity", 27, 12, 1));
+}
+
+TEST(ConfigErrors, DampingZero) {
+  EXPECT_TRUE(
+      fails_at(Cfg().set(29, "    translational: 0").text(), "virtual_tool.damping.translational", 29, 20, 1));
+}
+
+TEST(ConfigErrors, DMaxTooCloseToDMin) {
+  // 1.021 * 50 = 51.05
+  EXPECT_TRUE(fails_at(Cfg().set(33, "    d_max: 51").text(), "virtual_tool.variable_damping.d_max", 33, 12, 1));
+  EXPECT_TRUE(fails_at(Cfg().set(33, "    d_max: 40").text(), "virtual_tool.variable_damping.d_max", 33, 12, 1));
+  Config c;
+  Diagnostics d;
+  ASSERT_TRUE(load_config_string(Cfg().set(33, "    d_max: 51.1").text(), "ok.yaml", c, d)) << d.str();
+}
+
+TEST(ConfigErrors, VMaxNotAboveVMin) {
+  EXPECT_TRUE(fails_at(Cfg().set(35, "    v_max: 0.010").text(), "virtual_tool.variable_damping.v_max", 35, 12, 1));
+}
+
+TEST(ConfigErrors, VMinNotPositive) {
+  EXPECT_TRUE(fails_at(Cfg().set(34, "    v_min: 0").text(), "virtual_tool.variable_damping.v_min", 34, 12, 1));
+}
+
+TEST(ConfigErrors, FitUnknown) {
+  EXPECT_TRUE(fails_at(Cfg().set(36, "    fit: middle").text(), "virtual_tool.variable_damping.fit", 36, 10, 1));
+}
+
+TEST(ConfigErrors, DSafeNotAboveDMax) {
+  EXPECT_TRUE(fails_at(Cfg().set(39, "    d_safe: 100").text(), "virtual_tool.speed_limit.d_safe", 39, 13, 1));
+}
+
+TEST(ConfigErrors, DSafeNotAboveTranslationalWithoutVariableDamping) {
+  Cfg c;
+  for (int i = 0; i < 6; ++i) c.drop(31);  // remove variable_damping (lines 31-36)
+  c.set(33, "    d_safe: 50");              // old line 39; must be > damping.translational = 50
+  EXPECT_TRUE(fails_at(c.text(), "virtual_tool.speed_limit.d_safe", 33, 13, 1));
+}
+
+TEST(ConfigErrors, DvSafeZero) {
+  EXPECT_TRUE(fails_at(Cfg().set(40, "    dv_safe: 0").text(), "virtual_tool.speed_limit.dv_safe", 40, 14, 1));
+}
+
+TEST(ConfigErrors, SpeedLimitMissingKey) {
+  // speed_limit mapping starts at its first key, line 38 col 5
+  EXPECT_TRUE(fails_at(Cfg().drop(40).text(), "virtual_tool.speed_limit.dv_safe", 38, 5, 1));
+}
+
+TEST(ConfigErrors, WallNormalZero) {
+  const std::string l = "  - {name: left, point: [0, 0.4, 0], normal: [0, 0, 0], stiffness: 5000, damping: 1000, max_force: 50}";
+  int col = static_cast<int>(l.find("[0, 0, 0]")) + 1;
+  EXPECT_EQ(col, 46);
+  EXPECT_TRUE(fails_at(Cfg().set(43, l).text(), "walls[1].normal", 43, 46, 1));
+  Config c;
+  Diagnostics d;
+  load_config_string(Cfg().set(43, l).text(), "bad.yaml", c, d);
+  EXPECT_EQ(d.str(), "bad.yaml:43:46: walls[1].normal: normal must not be zero (got [0, 0, 0])\n");
+}
+
+TEST(ConfigErrors, DuplicateWallName) {
+  const std::string l = "  - {name: front, point: [0, 0.4, 0], normal: [0, -1, 0], stiffness: 5000, damping: 1000, max_force: 50}";
+  EXPECT_TRUE(fails_at(Cfg().set(43, l).text(), "walls[1].name", 43, 12, 1));
+}
+
+TEST(ConfigErrors, WallStiffnessNegative) {
+  const std::string l = "  - {name: front, point: [1.1, 0, 0], normal: [-1, 0, 0], stiffness: -1, damping: 1000, max_force: 50}";
+  EXPECT_TRUE(fails_at(Cfg().set(42, l).text(), "walls[0].stiffness", 42, static_cast<int>(l.find("stiffness: -1")) + 12, 1));
+}
+
+TEST(ConfigErrors, WallMissingMaxForce) {
+  const std::string l = "  - {name: front, point: [1.1, 0, 0], normal: [-1, 0, 0], stiffness: 5000, damping: 1000}";
+  // reported at the wall mapping's '{', column 5
+  EXPECT_TRUE(fails_at(Cfg().set(42, l).text(), "walls[0].max_force", 42, 5, 1));
+}
+
+TEST(ConfigErrors, WallUnknownKey) {
+  const std::string l = "  - {name: front, point: [1.1, 0, 0], normal: [-1, 0, 0], stiffness: 5000, damping: 1000, max_force: 50, color: red}";
+  EXPECT_TRUE(fails_at(Cfg().set(42, l).text(), "walls[0].color", 42, static_cast<int>(l.find("color")) + 1, 1));
+}
+
+TEST(ConfigErrors, WallsNotASequence) {
+  Cfg c;
+  c.set(41, "walls: {name: front}").drop(42).drop(42);
+  EXPECT_TRUE(fails_at(c.text(), "walls", 41, 8, 1));
+}
+
+TEST(ConfigErrors, TooManyWalls) {
+  Cfg c;
+  for (int i = 0; i < 15; ++i)
+    c.insert_after(43, "  - {name: w" + std::to_string(i) +
+                           ", point: [0, 0, 0], normal: [0, 0, 1], stiffness: 1, damping: 0, max_force: 1}");
+  EXPECT_TRUE(fails_at(c.text(), "walls", 42, 3, 1));  // 17 walls; the sequence starts at line 42 col 3
+}
+
+TEST(ConfigErrors, UnknownKeyInTool) {
+  // `mas` instead of `mass`: unknown key at 19:3 and the missing required mass at the mapping (19:3)
+  EXPECT_TRUE(fails_at(Cfg().set(19, "  mas: 1.0").text(), "tool.mas", 19, 3, 2));
+  EXPECT_TRUE(fails_at(Cfg().set(19, "  mas: 1.0").text(), "tool.mass", 19, 3, 2));
+}
+
+TEST(ConfigErrors, UnknownTopLevelKey) {
+  Cfg c;
+  c.insert_after(52, "colour: blue");
+  EXPECT_TRUE(fails_at(c.text(), "colour", 53, 1, 1));
+}
+
+TEST(ConfigErrors, UnknownKeyInOptionalSection) {
+  EXPECT_TRUE(fails_at(Cfg().set(48, "  prio: 80").text(), "rt.prio", 48, 3, 1));
+}
+
+TEST(ConfigErrors, MissingRequiredKey) {
+  // without max_tcp_speed the safety mapping starts at max_penetration, now line 45
+  EXPECT_TRUE(fails_at(Cfg().drop(45).text(), "safety.max_tcp_speed", 45, 3, 1));
+}
+
+TEST(ConfigErrors, MissingRequiredSection) {
+  // tool renamed: `tool` missing (reported at the document, 1:1) and `tools` unknown
+  Cfg c;
+  c.set(18, "tools:");
+  EXPECT_TRUE(fails_at(c.text(), "tool", 1, 1, 2));
+  EXPECT_TRUE(fails_at(c.text(), "tools", 18, 1, 2));
+}
+
+TEST(ConfigErrors, DuplicateKey) {
+  Cfg c;
+  c.insert_after(24, "  mass: 60.0");
+  EXPECT_TRUE(fails_at(c.text(), "virtual_tool.mass", 25, 3, 1));
+}
+
+TEST(ConfigErrors, ChannelsNotDistinct) {
+  // "    channels: [0, 1, 2, 3, 4, " is 30 characters
+  EXPECT_TRUE(fails_at(Cfg().set(12, "    channels: [0, 1, 2, 3, 4, 4]").text(), "sensor.comedi.channels[5]", 12, 31, 1));
+}
+
+TEST(ConfigErrors, ArefUnknown) {
+  EXPECT_TRUE(fails_at(Cfg().set(13, "    aref: differential").text(), "sensor.comedi.aref", 13, 11, 1));
+}
+
+TEST(ConfigErrors, BiasWrongShape) {
+  EXPECT_TRUE(fails_at(Cfg().set(15, "  bias: [0, 0, 0]").text(), "sensor.bias", 15, 9, 1));
+  EXPECT_TRUE(fails_at(Cfg().set(15, "  bias: manual").text(), "sensor.bias", 15, 9, 1));
+}
+
+TEST(ConfigErrors, FixedBiasAccepted) {
+  Config c;
+  Diagnostics d;
+  ASSERT_TRUE(load_config_string(Cfg().set(15, "  bias: [0.1, -0.2, 0, 0, 0, 1.5]").text(), "b.yaml", c, d))
+      << d.str();
+  EXPECT_FALSE(c.sensor.bias_auto);
+  EXPECT_EQ(c.sensor.bias_v[5], 1.5);
+}
+
+TEST(ConfigErrors, DeadbandAboveSensorRange) {
+  // inconsistent limits: a deadband as large as the smallest force limit (130 N) hides every force
+  EXPECT_TRUE(
+      fails_at(Cfg().set(10, "  deadband: {force: 130, torque: 0.0}").text(), "sensor.deadband.force", 10, 21, 1));
+}
+
+TEST(ConfigErrors, DeadbandNegativeAndMissing) {
+  EXPECT_TRUE(
+      fails_at(Cfg().set(10, "  deadband: {force: -1, torque: 0.0}").text(), "sensor.deadband.force", 10, 21, 1));
+  EXPECT_TRUE(fails_at(Cfg().set(10, "  deadband: {force: 1}").text(), "sensor.deadband.torque", 10, 13, 1));
+}
+
+TEST(ConfigErrors, SensorLimitNotPositive) {
+  const std::string l = "  limits: {force: [130, 130, 400], torque: [10, -10, 10]}";
+  EXPECT_TRUE(fails_at(Cfg().set(14, l).text(), "sensor.limits.torque[1]", 14,
+                       static_cast<int>(l.find("-10")) + 1, 1));
+}
+
+TEST(ConfigErrors, MaxTcpSpeedAboveContractLimit) {
+  EXPECT_TRUE(fails_at(Cfg().set(45, "  max_tcp_speed: 0.3").text(), "safety.max_tcp_speed", 45, 18, 1));
+  EXPECT_TRUE(fails_at(Cfg().set(45, "  max_tcp_speed: \"0.25\"").text(), "safety.max_tcp_speed", 45, 18, 1));
+}
+
+TEST(ConfigErrors, RtPriorityOutOfRange) {
+  EXPECT_TRUE(fails_at(Cfg().set(48, "  priority: 99").text(), "rt.priority", 48, 13, 1));
+}
+
+TEST(ConfigErrors, RecordRateOutOfRange) {
+  EXPECT_TRUE(fails_at(Cfg().set(50, "  record_rate_hz: 1000").text(), "program.record_rate_hz", 50, 19, 1));
+}
+
+TEST(ConfigErrors, LogMaxBytesTooSmall) {
+  EXPECT_TRUE(fails_at(Cfg().set(52, "  max_bytes: 1000").text(), "log.max_bytes", 52, 14, 1));
+}
+
+TEST(ConfigErrors, FlangeToSensorMissingRpy) {
+  EXPECT_TRUE(fails_at(Cfg().set(17, "  flange_to_sensor: {xyz: [0, 0, 0.0]}").text(), "robot.flange_to_sensor.rpy", 17,
+                       21, 1));
+}
+
+TEST(ConfigErrors, RobotModelUnknown) {
+  Cfg c;
+  c.insert_after(16, "  model: kuka_kr6");
+  EXPECT_TRUE(fails_at(c.text(), "robot.model", 17, 10, 1));
+}
+
+TEST(ConfigErrors, SectionNotAMapping) {
+  EXPECT_TRUE(fails_at(Cfg().set(47, "rt: fast").drop(48).text(), "rt", 47, 5, 1));
+}
+
+TEST(ConfigErrors, NonInvertibleCalibration) {
+  Cfg c;
+  c.insert_after(15, "  calibration:");
+  c.insert_after(16, "    matrix:");
+  // rank 5: row 6 = row 1
+  const char* rows[] = {"      - [1, 0, 0, 0, 0, 0]", "      - [0, 1, 0, 0, 0, 0]", "      - [0, 0, 1, 0, 0, 0]",
+                        "      - [0, 0, 0, 1, 0, 0]", "      - [0, 0, 0, 0, 1, 0]", "      - [1, 0, 0, 0, 0, 0]"};
+  for (int i = 0; i < 6; ++i) c.insert_after(17 + i, rows[i]);
+  EXPECT_TRUE(fails_at(c.text(), "sensor.calibration.matrix", 18, 7, 1));
+}
+
+TEST(ConfigErrors, IllConditionedCalibration) {
+  Cfg c;
+  c.insert_after(15, "  calibration:");
+  c.insert_after(16, "    matrix: [[1,0,0,0,0,0],[0,1,0,0,0,0],[0,0,1,0,0,0],[0,0,0,1,0,0],[0,0,0,0,1,0],[0,0,0,0,0,1e-9]]");
+  EXPECT_TRUE(fails_at(c.text(), "sensor.calibration.matrix", 17, 13, 1));
+  // condition 1e6 is accepted (threshold kMaxCalibrationCondition = 1e8)
+  Cfg ok;
+  ok.insert_after(15, "  calibration:");
+  ok.insert_after(16, "    matrix: [[1,0,0,0,0,0],[0,1,0,0,0,0],[0,0,1,0,0,0],[0,0,0,1,0,0],[0,0,0,0,1,0],[0,0,0,0,0,1e-6]]");
+  Config cfg;
+  Diagnostics d;
+  ASSERT_TRUE(load_config_string(ok.text(), "ok.yaml", cfg, d)) << d.str();
+  EXPECT_NEAR(cfg.sensor.calibration.condition, 1e6, 1e-3);
+  EXPECT_NEAR(cfg.sensor.calibration.matrix_inv(5, 5), 1e6, 1e-6);
+}
+
+TEST(ConfigErrors, CalibrationWrongShape) {
+  Cfg c;
+  c.insert_after(15, "  calibration: {matrix: [[1,0,0,0,0,0],[0,1,0,0,0,0,0]]}");
+  EXPECT_TRUE(fails_at(c.text(), "sensor.calibration.matrix", 16, 25, 1));
+}
+
+TEST(ConfigErrors, SyntaxErrorStopsWithPosition) {
+  Config c = sentinel();
+  Diagnostics d;
+  EXPECT_FALSE(load_config_string(Cfg().set(25, "  inertia: [0.05, 0.05, 0.05").text(), "bad.yaml", c, d));
+  EXPECT_TRUE(untouched(c));
+  ASSERT_EQ(d.size(), 1u);
+  EXPECT_EQ(d.items()[0].mark.line, 26);  // the flow sequence is found unterminated at the next key
+  EXPECT_EQ(d.items()[0].path.rfind("virtual_tool.inertia", 0), 0u) << d.str();
+}
+
+TEST(ConfigErrors, AliasIsAnError) {
+  Cfg c;
+  c.set(24, "  mass: &m 50.0").set(27, "  gravity: *m");
+  Config cfg;
+  Diagnostics d;
+  EXPECT_FALSE(load_config_string(c.text(), "bad.yaml", cfg, d));
+  ASSERT_NE(d.find("virtual_tool.mass"), nullptr);
+  EXPECT_EQ(d.find("virtual_tool.mass")->mark.line, 24);
+  ASSERT_NE(d.find("virtual_tool.gravity"), nullptr);
+  EXPECT_EQ(d.find("virtual_tool.gravity")->mark.line, 27);
+  EXPECT_EQ(d.find("virtual_tool.gravity")->mark.col, 12);
+}
+
+TEST(ConfigErrors, EmptyAndNonMappingDocuments) {
+  EXPECT_TRUE(fails_at("", "(document)", 1, 1, 1));
+  EXPECT_TRUE(fails_at("- a\n- b\n", "(document)", 1, 1, 1));
+}
+
+TEST(ConfigErrors, MissingFile) {
+  Config c = sentinel();
+  Diagnostics d;
+  EXPECT_FALSE(load_config("/nonexistent/cell.yaml", c, d));
+  EXPECT_TRUE(untouched(c));
+  ASSERT_EQ(d.size(), 1u);
+  EXPECT_EQ(d.items()[0].file, "/nonexistent/cell.yaml");
+}
+
+// Several problems in one file: all reported at once, in file order.
+TEST(ConfigErrors, MultipleErrorsReportedAtOnce) {
+  Cfg c;
+  c.set(4, "  port: 0")                    // 1
+      .set(8, "  node_id: 200")            // 2
+      .set(19, "  mass: -1")               // 3
+      .set(27, "  gravity: maybe")         // 4
+      .set(33, "    d_max: 10")            // 5
+      .set(43, "  - {name: left, point: [0, 0.4, 0], normal: [0, 0, 0], stiffness: 5000, damping: 1000, max_force: 50}")  // 6
+      .set(46, "  max_penetration: 0")     // 7
+      .set(50, "  record_rate: 50");       // 8 (unknown key)
+  Config cfg = sentinel();
+  Diagnostics d;
+  EXPECT_FALSE(load_config_string(c.text(), "multi.yaml", cfg, d));
+  EXPECT_TRUE(untouched(cfg));
+  EXPECT_EQ(d.str(),
+            "multi.yaml:4:9: c4g.port: must be in [1, 65535] (got 0)\n"
+            "multi.yaml:8:12: can.node_id: must be in [1, 127] (got 200)\n"
+            "multi.yaml:19:9: tool.mass: must be in [0, 100] (got -1)\n"
+            "multi.yaml:27:12: virtual_tool.gravity: expected true or false (got maybe)\n"
+            "multi.yaml:33:12: virtual_tool.variable_damping.d_max: must be > 1.021 * d_min = 51.05 so that a2 > 0 "
+            "(got 10)\n"
+            "multi.yaml:43:46: walls[1].normal: normal must not be zero (got [0, 0, 0])\n"
+            "multi.yaml:46:20: safety.max_penetration: must be in (0, 1] (got 0)\n"
+            "multi.yaml:50:3: program.record_rate: unknown key, expected one of: record_rate_hz, playback_speed, "
+            "playback_tolerance_m (got record_rate)\n");
+}
+
+TEST(ConfigErrors, DuplicateKeyAndOtherErrorsTogether) {
+  Cfg c;
+  c.insert_after(4, "  port: 1001");  // duplicate at line 5
+  c.set(9, "  node_id: 0");            // old line 8
+  Config cfg;
+  Diagnostics d;
+  EXPECT_FALSE(load_config_string(c.text(), "bad.yaml", cfg, d));
+  ASSERT_EQ(d.size(), 2u) << d.str();
+  EXPECT_EQ(d.find("c4g.port")->mark.line, 5);
+  EXPECT_EQ(d.find("can.node_id")->mark.line, 9);
+}
