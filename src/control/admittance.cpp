@@ -67,6 +67,15 @@ void fill_kinematics(const AdmittanceParams& p, const AdmittanceState& s, const 
   }
 }
 
+// Largest speed of P and the points over a pose step (exact displacement / dt).
+double chord_speed(const Vec3& dr, const Quat& q0, const Mat3& R0, const Vec3& dth, const Vec3* pts, int np,
+                   double dt) {
+  const Mat3 dR = (q0 * quat_exp(dth)).toRotationMatrix() - R0;
+  double m = dr.norm();
+  for (int i = 0; i < np; ++i) m = std::max(m, (dr + dR * pts[i]).norm());
+  return m / dt;
+}
+
 bool state_finite(const AdmittanceState& s) {
   return all_finite(s.r_P_m) && all_finite(s.q_P.coeffs()) && all_finite(s.v_P_mps) && all_finite(s.w_P_radps);
 }
@@ -184,35 +193,51 @@ void admittance_step(const AdmittanceParams& p, const AdmittanceInputs& in, Admi
   Vec3 wP = wP0, dth;
   rotational_filter_step(p.inertia_P_kgm2, Vec3::Constant(p.damping_rot_nmsprad), Rmid.transpose() * tau_B, dt_s, wP,
                          dth);
-  Quat q1 = (q0 * quat_exp(dth)).normalized();
-  Vec3 w1 = q1.toRotationMatrix() * wP;
 
-  // --- speed governor: one scale on the whole twist (end of step) and on the pose step (mean twist)
-  to_world(q1.toRotationMatrix(), pts, np, off);
-  const double s_end = governor_scale(v1, w1, off, np, p.max_tcp_speed_mps);
+  // --- speed governor on the pose step: one scale on the mean twist (dr/dt, dtheta/dt); the points
+  // really move along chords (R1 - R0) p, not w x p, so the (second-order) rest is trimmed after it
   to_world(R0, pts, np, off);
-  const double s_avg = governor_scale(dr / dt_s, R0 * dth / dt_s, off, np, p.max_tcp_speed_mps);
-  v1 *= s_end;
-  w1 *= s_end;
-  dr *= s_avg;
-  dth *= s_avg;
-  double s_min = std::min(s_end, s_avg);
+  double s_min = 1.0;
+  auto govern_step = [&]() {
+    const double sa = governor_scale(dr / dt_s, R0 * dth / dt_s, off, np, p.max_tcp_speed_mps);
+    dr *= sa;
+    dth *= sa;
+    s_min = std::min(s_min, sa);
+    for (int it = 0; it < 3; ++it) {
+      const double sp = chord_speed(dr, q0, R0, dth, pts, np, dt_s);
+      if (!(sp > p.max_tcp_speed_mps)) break;
+      const double sc = p.max_tcp_speed_mps / sp * (1.0 - 1e-12);
+      dr *= sc;
+      dth *= sc;
+      s_min = std::min(s_min, sc);
+    }
+  };
+  govern_step();
 
-  // --- containment behind the walls (TCP, flange, monitored points)
-  const ContainResult cr = contain_step(in.walls, p.max_penetration_m, r0, q0, pts, np, dr, dth);
+  // --- containment of the pose step behind the walls (TCP, flange, monitored points); it is the
+  // last word on the pose: a re-governed step (if the containment turned it) is contained again
+  ContainResult cr = contain_step(in.walls, p.max_penetration_m, r0, q0, pts, np, dr, dth);
   if (cr.active) {
-    const double s2 = governor_scale(dr / dt_s, R0 * dth / dt_s, off, np, p.max_tcp_speed_mps);
-    dr *= s2;
-    dth *= s2;
-    s_min = std::min(s_min, s2);
+    const double before = s_min;
+    s_min = 1.0;
+    govern_step();
+    if (s_min < 1.0) cr.max_depth_m = contain_step(in.walls, p.max_penetration_m, r0, q0, pts, np, dr, dth).max_depth_m;
+    s_min = std::min(s_min, before);
   }
   const Vec3 r1 = r0 + dr;
-  q1 = (q0 * quat_exp(dth)).normalized();
+  const Quat q1 = (q0 * quat_exp(dth)).normalized();
   const Mat3 R1 = q1.toRotationMatrix();
+
+  // --- speed governor on the end twist: one scale on (v, w), at the final orientation
+  Vec3 w1 = R1 * wP;
+  to_world(R1, pts, np, off);
+  const double s_end = governor_scale(v1, w1, off, np, p.max_tcp_speed_mps);
+  v1 *= s_end;
+  w1 *= s_end;
+  s_min = std::min(s_min, s_end);
   bool contained = cr.active;
   if (contain_velocity(in.walls, p.max_penetration_m, r1, R1, pts, np, v1, w1)) {
     contained = true;
-    to_world(R1, pts, np, off);
     const double s3 = governor_scale(v1, w1, off, np, p.max_tcp_speed_mps);
     v1 *= s3;
     w1 *= s3;
