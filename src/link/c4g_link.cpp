@@ -1,0 +1,317 @@
+// Box-side C4G link: start-up handshake, cycle, exit (CONTRACT section 6), and cycle timing.
+#include <climits>
+#include <cmath>
+#include <cstring>
+
+#include "wtp/c4g.hpp"
+
+namespace wtp {
+
+// ---------------------------------------------------------------- cycle timer
+
+void C4gCycleTimer::on_packet(int64_t t_rx_ns) {
+  if (armed_) poll(t_rx_ns);  // misses up to this arrival
+  armed_ = true;
+  last_rx_ns_ = t_rx_ns;
+  consecutive_missed_ = 0;
+}
+
+void C4gCycleTimer::on_sent(int64_t t_rx_ns, int64_t t_tx_ns) {
+  const int64_t lat = t_tx_ns - t_rx_ns;
+  hist_.add(lat);
+  if (lat > p_.late_budget_ns) ++late_;
+}
+
+// Packet j (j >= 1) after the last one is missed once now > last + j period + margin.
+void C4gCycleTimer::poll(int64_t now_ns) {
+  if (!armed_ || p_.period_ns <= 0) return;
+  const int64_t elapsed = now_ns - last_rx_ns_ - p_.margin_ns;
+  if (elapsed <= p_.period_ns) return;
+  int64_t n = (elapsed - 1) / p_.period_ns;
+  if (n > INT_MAX / 2) n = INT_MAX / 2;
+  if (n > consecutive_missed_) {
+    missed_ += uint64_t(n - consecutive_missed_);
+    consecutive_missed_ = int(n);
+  }
+  if (consecutive_missed_ >= p_.missed_limit) latched_ = true;
+}
+
+int64_t C4gCycleTimer::next_deadline_ns() const {
+  if (!armed_) return INT64_MAX;
+  return last_rx_ns_ + int64_t(consecutive_missed_ + 1) * p_.period_ns + p_.margin_ns + 1;
+}
+
+// ---------------------------------------------------------------- link
+
+const char* to_string(C4gPhase p) {
+  switch (p) {
+    case C4gPhase::idle: return "idle";
+    case C4gPhase::sync: return "sync";
+    case C4gPhase::wait_init: return "wait_init";
+    case C4gPhase::post_init: return "post_init";
+    case C4gPhase::cycle: return "cycle";
+    case C4gPhase::closed: return "closed";
+    case C4gPhase::init_rejected: return "init_rejected";
+  }
+  return "?";
+}
+
+C4gLink::C4gLink(const C4gLinkParams& p) : p_(p), timer_(p.timing) {
+  if (!(p_.velocity_scale > 0.0) || !std::isfinite(p_.velocity_scale)) p_.velocity_scale = 1.0;
+  if (p_.timing.missed_limit < 1) p_.timing.missed_limit = 1;
+  timer_ = C4gCycleTimer(p_.timing);
+  calib_ = c4g::default_calib();
+  calib_.velocity_scale = p_.velocity_scale;
+}
+
+void C4gLink::sync_timer_counters() {
+  st_.n.missed = timer_.missed();
+  st_.n.late = timer_.late();
+  if (timer_.link_lost_latched()) st_.link_lost = true;
+}
+
+void C4gLink::clear_flags() {
+  st_.following_error = false;
+  st_.ref_rejected = false;
+  st_.link_lost = false;
+  timer_.clear_latch();
+}
+
+// 0 new (in order or after a gap), 1 repeated, 2 older. Seq space 1..0x7FFF, cyclic.
+int C4gLink::classify_seq(int32_t seq) {
+  if (!have_seq_) {
+    have_seq_ = true;
+    last_seq_ = seq;
+    return 0;
+  }
+  const int32_t M = c4g::kSeqMax;
+  const int32_t d = ((seq - 1) - (last_seq_ - 1) + M) % M;
+  if (d == 0) {
+    ++st_.n.repeated_seq;
+    return 1;
+  }
+  if (d >= M / 2) {
+    ++st_.n.old_seq;
+    return 2;
+  }
+  st_.n.seq_lost += uint64_t(d - 1);
+  last_seq_ = seq;
+  return 0;
+}
+
+C4gEvent C4gLink::on_datagram(const uint8_t* buf, int len, int64_t t_ns, uint8_t* reply, int& reply_len) {
+  reply_len = 0;
+  ++st_.n.packets;
+  C4gEvent ev = C4gEvent::rejected;
+  if (buf == nullptr || reply == nullptr || len <= 0) {
+    ++st_.n.bad_size;
+  } else if (len == c4g::kSyncBytes) {
+    ev = handle_sync(buf, len, reply, reply_len);
+  } else if (len == c4g::kInitBytes) {
+    ev = handle_init(buf, len, reply, reply_len);
+  } else if (len == c4g::kHeaderBytes + c4g::kBlockBytes * calib_.n_blocks) {
+    ev = handle_cycle(buf, len, t_ns, reply, reply_len);
+  } else {
+    ++st_.n.bad_size;
+  }
+  if (reply_len > 0) ++st_.n.replies;
+  sync_timer_counters();
+  return ev;
+}
+
+C4gEvent C4gLink::handle_sync(const uint8_t* buf, int len, uint8_t* reply, int& reply_len) {
+  const int32_t seq = c4g::get_i32(buf);
+  if (seq < 1 || seq > c4g::kSeqMax) {
+    ++st_.n.bad_seq;
+    return C4gEvent::rejected;
+  }
+  classify_seq(seq);
+  ++st_.n.sync;
+  if (st_.phase == C4gPhase::post_init) {
+    if (++st_.sync_count >= 2) st_.phase = C4gPhase::cycle;  // the cycle follows
+  } else if (st_.phase == C4gPhase::sync) {
+    ++st_.sync_count;
+  } else {  // a (new) start-up
+    st_.phase = C4gPhase::sync;
+    st_.sync_count = 1;
+    can_reply_ = false;
+    timer_.disarm();
+  }
+  std::memcpy(reply, buf, size_t(len));
+  c4g::put_i32(reply, c4g::next_seq(seq));
+  reply_len = len;
+  return C4gEvent::sync;
+}
+
+C4gEvent C4gLink::handle_init(const uint8_t* buf, int len, uint8_t* reply, int& reply_len) {
+  c4g::InitPacket ip;
+  const int32_t seq = c4g::get_i32(buf);
+  if (seq < 1 || seq > c4g::kSeqMax) {
+    ++st_.n.bad_seq;
+    return C4gEvent::rejected;
+  }
+  c4g::Calib k = calib_;
+  k.velocity_scale = p_.velocity_scale;
+  c4g::InitError e = c4g::parse_init(buf, len, ip) ? c4g::check_init(ip, k) : c4g::InitError::size;
+  classify_seq(seq);
+  if (e != c4g::InitError::none) {
+    ++st_.n.bad_init;
+    st_.init_error = e;
+    st_.phase = C4gPhase::init_rejected;
+    can_reply_ = false;
+    timer_.disarm();
+    return C4gEvent::rejected;
+  }
+  ++st_.n.init;
+  init_ = ip;
+  calib_ = k;
+  st_.init_error = c4g::InitError::none;
+  st_.version_major = ip.version_major;
+  st_.version_minor = ip.version_minor;
+  st_.version_build = ip.version_build;
+  st_.phase = C4gPhase::post_init;
+  st_.sync_count = 0;
+  st_.drive_on = false;
+  st_.drive_off_mode = false;
+  has_actual_ = false;  // a new session: hold at the first actual position
+  have_ref_ = false;
+  can_reply_ = false;
+  timer_.disarm();
+  std::memcpy(reply, buf, size_t(len));
+  c4g::put_i32(reply, c4g::next_seq(seq));
+  reply_len = len;
+  return C4gEvent::init;
+}
+
+C4gEvent C4gLink::handle_cycle(const uint8_t* buf, int len, int64_t t_ns, uint8_t* reply, int& reply_len) {
+  if (st_.phase != C4gPhase::cycle && st_.phase != C4gPhase::closed) {
+    ++st_.n.out_of_phase;
+    return C4gEvent::rejected;
+  }
+  c4g::CycleData d;
+  const c4g::DecodeResult r = c4g::decode_cycle(calib_, buf, len, d);
+  if (r == c4g::DecodeResult::bad_size) {
+    ++st_.n.bad_size;
+    return C4gEvent::rejected;
+  }
+  if (r == c4g::DecodeResult::bad_seq) {
+    ++st_.n.bad_seq;
+    return C4gEvent::rejected;
+  }
+  const int cls = classify_seq(d.seq);
+  C4gEvent ev = C4gEvent::cycle;
+  if (r == c4g::DecodeResult::unknown_mode) {
+    ++st_.n.unknown_mode;
+    ev = C4gEvent::cycle_bad;
+  } else if (r == c4g::DecodeResult::bad_values) {
+    ++st_.n.bad_values;
+    ev = C4gEvent::cycle_bad;
+  } else if (cls != 0) {
+    ev = C4gEvent::cycle_stale;
+  } else {
+    ++st_.n.cycle;
+    bool restart = false, exit = false, drive_off = false, ferr = false;
+    int32_t seen = c4g::kModeAbsolute;
+    for (int i = 0; i < c4g::kAxes; ++i) {
+      const int32_t m = d.mode[i];
+      if (m != c4g::kModeAbsolute && seen == c4g::kModeAbsolute) seen = m;
+      restart |= m == c4g::kModeClientRestart;
+      exit |= m == c4g::kModeExit;
+      drive_off |= m == c4g::kModeDriveOff;
+      ferr |= m == c4g::kModeFollowingError;
+    }
+    st_.mode_seen = seen;
+    st_.drive_off_mode = drive_off;
+    if (ferr) st_.following_error = true;
+    st_.drive_on = d.status_byte == c4g::kStatusDriveOn && !drive_off && !ferr;
+    actual_ = d;
+    has_actual_ = true;
+    actual_t_ns_ = t_ns;
+    if (restart) {
+      st_.phase = C4gPhase::wait_init;
+      st_.drive_on = false;
+      timer_.disarm();
+      have_ref_ = false;  // answer with a hold at the actual position
+      ev = C4gEvent::restart;
+    } else if (exit && st_.exit_requested) {
+      st_.phase = C4gPhase::closed;
+      timer_.disarm();
+      ev = C4gEvent::exit_done;
+    } else if (st_.phase == C4gPhase::cycle) {
+      timer_.on_packet(t_ns);
+    }
+  }
+  if (!have_ref_ && has_actual_) {
+    q_ref_ = actual_.q_rad;
+    dq_ref_.setZero();
+    have_ref_ = true;
+  }
+  if (!have_ref_) return ev == C4gEvent::cycle_bad ? ev : C4gEvent::rejected;  // nothing safe to send
+  const bool exit_flag = st_.exit_requested;
+  reply_len = c4g::encode_reply(calib_, d.seq, d.functionality, exit_flag, q_ref_, dq_ref_, reply,
+                                c4g::kMaxPacketBytes);
+  if (ev == C4gEvent::cycle || ev == C4gEvent::restart || ev == C4gEvent::exit_done) {
+    reply_seq_in_ = d.seq;
+    reply_func_ = d.functionality;
+    can_reply_ = ev == C4gEvent::cycle;
+  }
+  return ev;
+}
+
+bool C4gLink::rebuild_reply(uint8_t* reply, int& reply_len) const {
+  reply_len = 0;
+  if (!can_reply_ || !have_ref_ || reply == nullptr) return false;
+  reply_len = c4g::encode_reply(calib_, reply_seq_in_, reply_func_, st_.exit_requested, q_ref_, dq_ref_, reply,
+                                c4g::kMaxPacketBytes);
+  return reply_len > 0;
+}
+
+bool C4gLink::set_references(const Joints& q, const Joints& dq) {
+  bool ok = all_finite(q) && all_finite(dq);
+  const double T = double(p_.timing.period_ns) * 1e-9;
+  for (int i = 0; ok && i < c4g::kAxes; ++i) {
+    if (q[i] < p_.q_min_rad[i] || q[i] > p_.q_max_rad[i]) ok = false;
+    const double vmax = p_.dq_max_rad_s[i] * p_.speed_tolerance;
+    if (std::fabs(dq[i]) > vmax) ok = false;
+    if (have_ref_) {
+      if (std::fabs(q[i] - q_ref_[i]) > vmax * T + 1e-9) ok = false;
+      if (p_.accel_tolerance > 0.0 &&
+          std::fabs(dq[i] - dq_ref_[i]) > p_.ddq_max_rad_s2[i] * p_.accel_tolerance * T + 1e-9)
+        ok = false;
+    }
+  }
+  if (ok) {
+    q_ref_ = q;
+    dq_ref_ = dq;
+    have_ref_ = true;
+    return true;
+  }
+  ++st_.n.ref_rejected;
+  st_.ref_rejected = true;
+  if (!have_ref_ && has_actual_) {
+    q_ref_ = actual_.q_rad;
+    have_ref_ = true;
+  }
+  dq_ref_.setZero();  // hold the previous position
+  return false;
+}
+
+bool C4gLink::hold_actual() {
+  if (!has_actual_) return false;
+  q_ref_ = actual_.q_rad;
+  dq_ref_.setZero();
+  have_ref_ = true;
+  return true;
+}
+
+void C4gLink::on_sent(int64_t t_rx_ns, int64_t t_tx_ns) {
+  timer_.on_sent(t_rx_ns, t_tx_ns);
+  sync_timer_counters();
+}
+
+void C4gLink::poll(int64_t now_ns) {
+  timer_.poll(now_ns);
+  sync_timer_counters();
+}
+
+}  // namespace wtp
