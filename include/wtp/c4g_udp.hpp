@@ -1,0 +1,56 @@
+// Layer 3: the C4G open exchange over UDP (box side, server). Plain BSD socket calls (the same
+// calls as RTnet's socket API): socket/bind/recvfrom/sendto, poll-based deadline on CLOCK_MONOTONIC.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "wtp/ports.hpp"
+
+namespace wtp {
+
+/// Socket parameters (the integrator maps c4g.bind, c4g.port, c4g.peer onto it).
+struct C4gUdpParams {
+  std::string bind = "0.0.0.0";    ///< c4g.bind: local IPv4 address
+  int port = 1000;                 ///< c4g.port: local UDP port (0 = any free port, for tests)
+  std::string peer = "192.168.0.2";///< c4g.peer: the only source address accepted
+  int so_priority = -1;            ///< SO_PRIORITY (0..6), -1 = leave
+  int ip_tos = -1;                 ///< IP_TOS byte (0..255), -1 = leave
+  int rcvbuf_bytes = 0;            ///< SO_RCVBUF, 0 = leave
+};
+
+/// C4gPort on a UDP socket. open() allocates; receive()/send() do not.
+class C4gUdpPort : public C4gPort {
+ public:
+  C4gUdpPort() = default;
+  ~C4gUdpPort() override;
+  C4gUdpPort(const C4gUdpPort&) = delete;
+  C4gUdpPort& operator=(const C4gUdpPort&) = delete;
+
+  /// Creates and binds the socket. On failure returns false and sets err (one line, with errno text).
+  bool open(const C4gUdpParams& p, std::string& err);
+  /// Closes the socket (also done by the destructor).
+  void close();
+  /// Waits (ppoll) until a datagram from the peer is there or CLOCK_MONOTONIC passes deadline_ns.
+  /// Returns its length (at most cap), 0 on timeout, -1 on a socket error. Other sources: counted, dropped.
+  int receive(uint8_t* buf, int cap, int64_t deadline_ns) override;
+  /// Sends to the peer's address and port as seen in its last datagram; false before any or on error.
+  bool send(const uint8_t* buf, int len) override;
+  uint64_t foreign_dropped() const override { return foreign_; }  ///< datagrams from other addresses
+  int local_port() const { return local_port_; }  ///< bound port (useful with port 0)
+  bool is_open() const { return fd_ >= 0; }       ///< socket open
+  uint64_t truncated() const { return truncated_; }  ///< datagrams longer than cap
+  uint64_t send_errors() const { return send_errors_; }  ///< failed sendto calls
+
+  /// CLOCK_MONOTONIC now, ns.
+  static int64_t now_ns();
+
+ private:
+  int fd_ = -1;
+  int local_port_ = 0;
+  uint32_t peer_addr_be_ = 0;   // accepted source address (network order)
+  uint32_t reply_addr_be_ = 0;  // where replies go (= peer)
+  uint16_t reply_port_be_ = 0;  // 0 until a datagram arrived
+  uint64_t foreign_ = 0, truncated_ = 0, send_errors_ = 0;
+};
+
+}  // namespace wtp
