@@ -1,0 +1,123 @@
+// The simulated controller over real UDP in real time (client side): a packet every 2 ms on
+// CLOCK_MONOTONIC absolute deadlines, the reply awaited until the next slot.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+#include <sstream>
+
+#include "wtp/c4g_sim.hpp"
+
+namespace wtp {
+namespace {
+
+int64_t mono_ns() {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return int64_t(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+void sleep_until(int64_t t_ns) {
+  timespec ts{time_t(t_ns / 1000000000LL), long(t_ns % 1000000000LL)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+}  // namespace
+
+bool run_c4g_sim_udp(C4gSimController& sim, const C4gSimUdpOptions& opt, std::string& err,
+                     const std::atomic<bool>* stop) {
+  sockaddr_in box{}, local{};
+  box.sin_family = AF_INET;
+  box.sin_port = htons(uint16_t(opt.box_port));
+  local.sin_family = AF_INET;
+  local.sin_port = htons(uint16_t(opt.local_port));
+  if (inet_pton(AF_INET, opt.box_host.c_str(), &box.sin_addr) != 1) {
+    err = "--box: not an IPv4 address (got " + opt.box_host + ")";
+    return false;
+  }
+  if (inet_pton(AF_INET, opt.bind.c_str(), &local.sin_addr) != 1) {
+    err = "--bind: not an IPv4 address (got " + opt.bind + ")";
+    return false;
+  }
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) {
+    err = std::string("socket: ") + std::strerror(errno);
+    return false;
+  }
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&local), sizeof local) != 0) {
+    err = std::string("bind: ") + std::strerror(errno);
+    ::close(fd);
+    return false;
+  }
+  const int64_t period = int64_t(sim.config().sample_time_ms) * 1000000LL;
+  const int64_t t0 = mono_ns() + 1000000LL;
+  const int64_t dur = int64_t(opt.duration_s * 1e9);
+  uint8_t out[1500], in[1500];
+  for (int64_t k = 0;; ++k) {
+    const int64_t slot = t0 + k * period;
+    if (slot - t0 >= dur || (stop && stop->load())) break;
+    sleep_until(slot);
+    const int n = sim.make_packet(double(mono_ns() - t0) * 1e-9, out, int(sizeof out));
+    if (n > 0) {
+      const double delay = sim.pending_delay_s();
+      if (delay > 0) sleep_until(mono_ns() + int64_t(delay * 1e9));
+      const int64_t t_send = mono_ns();
+      sim.mark_sent(double(t_send - t0) * 1e-9);
+      if (::sendto(fd, out, size_t(n), 0, reinterpret_cast<sockaddr*>(&box), sizeof box) != n &&
+          errno != ECONNREFUSED) {
+        err = std::string("sendto: ") + std::strerror(errno);
+        ::close(fd);
+        return false;
+      }
+      const int64_t deadline = std::max<int64_t>(slot + period, t_send + 1000000LL);
+      for (;;) {
+        const int64_t now = mono_ns();
+        if (now >= deadline) break;
+        const int64_t left = deadline - now;
+        timespec ts{time_t(left / 1000000000LL), long(left % 1000000000LL)};
+        pollfd pfd{fd, POLLIN, 0};
+        if (::ppoll(&pfd, 1, &ts, nullptr) <= 0) continue;
+        sockaddr_in from{};
+        socklen_t fl = sizeof from;
+        const ssize_t r = ::recvfrom(fd, in, sizeof in, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &fl);
+        if (r < 0) continue;  // EAGAIN, ECONNREFUSED (box not there yet)
+        if (from.sin_addr.s_addr != box.sin_addr.s_addr || from.sin_port != box.sin_port) continue;
+        if (sim.on_reply(in, int(r), double(mono_ns() - t0) * 1e-9)) break;
+      }
+    }
+    if (sim.phase() == C4gSimPhase::exited || sim.phase() == C4gSimPhase::stopped) {
+      // keep time running (drive timers) but nothing more to send
+    }
+    sim.advance(double(period) * 1e-9);
+  }
+  sim.finish();
+  ::close(fd);
+  return true;
+}
+
+std::string format_c4g_sim_stats(const C4gSimStats& s) {
+  std::ostringstream o;
+  o << "packets_sent=" << s.packets_sent << "\n"
+    << "cycle_sent=" << s.cycle_sent << "\n"
+    << "replies=" << s.replies << "\n"
+    << "missing_replies=" << s.missing_replies << "\n"
+    << "bad_replies=" << s.bad_replies << "\n"
+    << "handshake_restarts=" << s.handshake_restarts << "\n"
+    << "following_errors=" << s.following_errors << "\n"
+    << "dropped=" << s.dropped << "\n"
+    << "delayed=" << s.delayed << "\n"
+    << "exit_requests=" << s.exit_requests << "\n"
+    << "latency_p50_us=" << s.latency.percentile_us(0.50) << "\n"
+    << "latency_p99_us=" << s.latency.percentile_us(0.99) << "\n"
+    << "latency_max_us=" << s.latency.max_us << "\n";
+  return o.str();
+}
+
+}  // namespace wtp
