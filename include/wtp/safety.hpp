@@ -45,6 +45,7 @@
 // | ik                  | 0x6100 | internal software (no IK solution)        | 0x21 generic+profile|
 // | overrun             | 0x6000 | device software (slot over budget)        | 0x81 generic+manuf  |
 // | non_finite          | 0xFF00 | device specific (non-finite reference)    | 0x81 generic+manuf  |
+// | (process died)      | 0xFF01 | device specific: sent by board/wtp-supervise when `wtp run` exits, not by the box |
 //
 // The error register of an EMCY frame is the OR over every latched fault
 // (CiA 301 object 0x1001: bit 0 generic, bit 4 communication, bit 5 device
