@@ -117,12 +117,14 @@ constexpr bool table_ok(const SlotSpec (&t)[N]) { return check_specs(t, N) == Sp
 template <size_t N>
 constexpr bool table_ok(const std::array<SlotSpec, N>& t) { return check_specs(t.data(), N) == SpecError::ok; }
 
-/// static_assert helper for a slot table (also checks that every function is set).
+/// static_assert helper for a slot table (specs only: a null function is
+/// caught at run time by Executive::ok(), since comparing function addresses
+/// is not a constant expression under the sanitizers).
 template <class Ctx, size_t N>
 constexpr bool table_ok(const Slot<Ctx> (&t)[N]) {
   if (N > kMaxSlots) return false;
   for (size_t i = 0; i < N; ++i) {
-    if (t[i].fn == nullptr || check_spec(t[i].spec) != SpecError::ok) return false;
+    if (check_spec(t[i].spec) != SpecError::ok) return false;
     for (size_t j = 0; j < i; ++j)
       if (names_equal(t[i].spec.name, t[j].spec.name)) return false;
   }
@@ -344,8 +346,10 @@ class ExecutiveCore {
   /// Real-time loop: paces each minor frame with `pacer`, runs it, skips the
   /// minor frames whose window (start + 100 us) has already passed. Checks
   /// `stop` at each major frame boundary, so it ends between major frames.
-  /// max_majors > 0 bounds the number of major frames started. Returns the
-  /// number of major frames started.
+  /// max_majors > 0 ends the loop after that many major frames of schedule
+  /// time (counting the one in progress and frames skipped whole), so a
+  /// virtual-clock run covers an exact duration. Returns the number of major
+  /// frames started (entered).
   uint64_t run(Pacer& pacer, const std::atomic<bool>& stop, uint64_t max_majors = 0);
   /// Records one wake-up (latency = wake - sched) at the next cycle (for custom loops).
   void record_wake(int64_t sched_ns, int64_t wake_ns);

@@ -350,12 +350,14 @@ uint64_t ExecutiveCore::run(Pacer& pacer, const std::atomic<bool>& stop, uint64_
   uint64_t majors = 0;
   bool first = true;
   uint64_t cur_major = 0;
+  // Schedule end: max_majors frames after the one in progress (run or skipped).
+  const uint64_t end_cycle = (cycle_ / kMinorsPerMajor + max_majors) * kMinorsPerMajor;
   for (;;) {
     const uint64_t g = cycle_;
     const uint64_t major = g / kMinorsPerMajor;
     if (first || major != cur_major) {
       if (stop.load(std::memory_order_acquire)) break;
-      if (max_majors != 0 && majors >= max_majors) break;
+      if (max_majors != 0 && g >= end_cycle) break;
       ++majors;
       ++counters_.majors;
       cur_major = major;

@@ -252,17 +252,17 @@ TEST(ExecSlip, StallAcrossMajorFrames) {
   c.inject_ns = 2350000;  // cycle 18 (1.8 ms) ends at 4.15 ms
   std::atomic<bool> stop{false};
   // Cycles 19..40 have windows ending <= 4.1 ms -> 22 skipped; 41 runs 50 us late.
-  // Frames started: 0, 2 (at cycle 41), 3 -> the loop ends at cycle 80.
-  EXPECT_EQ(ex.run(pacer, stop, 3), 3u);
-  EXPECT_EQ(ex.next_cycle(), 80u);
+  // 3 frames of schedule (cycles 0..59); frames entered: 0 and 2 (at cycle 41).
+  EXPECT_EQ(ex.run(pacer, stop, 3), 2u);
+  EXPECT_EQ(ex.next_cycle(), 60u);
   EXPECT_EQ(ex.counters().minors_skipped, 22u);
-  EXPECT_EQ(ex.counters().minors_run, 58u);
+  EXPECT_EQ(ex.counters().minors_run, 38u);  // 0..18 and 41..59
   EXPECT_EQ(ex.stats(0).slips, 22u);
   EXPECT_EQ(ex.stats(1).slips, 11u);  // even cycles 20..40
   EXPECT_EQ(ex.stats(2).slips, 1u);   // cycle 25
   EXPECT_EQ(c.a_cycles[19], 41u);
   EXPECT_EQ(c.a_slipped[19], 22u);
-  EXPECT_EQ(c.c_cycles, (std::vector<uint64_t>{5, 45, 65}));
+  EXPECT_EQ(c.c_cycles, (std::vector<uint64_t>{5, 45}));
   EXPECT_EQ(ex.latency().max_ns(), 50000);
   EXPECT_EQ(ex.latency().max_cycle(), 41u);
 }
