@@ -198,7 +198,7 @@ struct AdmittanceParams {
   bool gravity = false;                           ///< true: the operator feels m g (eq 6)
   FrictionParams friction{};                      ///< D(|v_P|), see make_friction
   double damping_rot_nmsprad = 10.0;              ///< D_r (>= 0)
-  bool friction_predictor = true;                 ///< D = max(D(|v0|), D(|v_pred|)) over the step
+  bool friction_predictor = true;                 ///< speeding up: D = D(|v_end|) solved on [D(|v0|), D(|v_pred|)]
   ToolFrames frames{};                            ///< flange -> S -> P -> TCP
   double max_tcp_speed_mps = 0.25;                ///< safety.max_tcp_speed: P, flange, TCP, monitored
   double max_penetration_m = 0.02;                ///< safety.max_penetration: TCP, flange, monitored

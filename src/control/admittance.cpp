@@ -181,10 +181,40 @@ void admittance_step(const AdmittanceParams& p, const AdmittanceInputs& in, Admi
   double d_used = d0;
   if (p.friction_predictor) {
     const double d1 = friction_damping(p.friction, v1.norm());
-    if (d1 > d0) {  // steep safety term: use the larger, predicted-end value
-      d_used = d1;
+    if (d1 > d0) {
+      // speeding up into the steep safety term: the damping of the predicted end speed d1 is an
+      // upper bound; solve D = D(|v_end(D)|) on [d0, d1] (regula falsi, Illinois) so that the
+      // steady state is exactly D(v) v = F and no limit cycle appears for a light tool
+      auto g = [&](double d) {
+        Vec3 v = v0, r;
+        translational_filter_step(Rmid, mass3, Vec3::Constant(d), F, dt_s, v, r);
+        return friction_damping(p.friction, v.norm()) - d;
+      };
+      double a = d0, b = d1, ga = d1 - d0, gb = g(d1);
+      double d = d1;
+      if (gb < 0.0) {
+        int side = 0;
+        for (int it = 0; it < 40 && (b - a) > 1e-9 * b; ++it) {
+          d = (a * gb - b * ga) / (gb - ga);
+          const double gd = g(d);
+          if (gd > 0.0) {
+            a = d;
+            ga = gd;
+            if (side == 1) gb *= 0.5;
+            side = 1;
+          } else {
+            b = d;
+            gb = gd;
+            if (side == -1) ga *= 0.5;
+            side = -1;
+          }
+          if (gd == 0.0) break;
+        }
+        d = b;  // the upper end of the bracket: never less damping than the consistent value
+      }
+      d_used = d;
       v1 = v0;
-      translational_filter_step(Rmid, mass3, Vec3::Constant(d1), F, dt_s, v1, dr);
+      translational_filter_step(Rmid, mass3, Vec3::Constant(d_used), F, dt_s, v1, dr);
     }
   }
 

@@ -371,3 +371,42 @@ TEST(Frames, ResetToFlangeAndHold) {
   EXPECT_NEAR((o.v_flange_mps - vf).norm(), 0.0, 1e-15);
   EXPECT_GT(o.v_P_mps.x(), 0.0);
 }
+
+TEST(Filters, SteepSafetyFrictionOnALightToolSettles) {
+  // 0.5 kg tool, the Fig. 14 safety term (D_safe 800, v_safe 0.25, dv 0.01), 150 N push:
+  // with the predictor the speed settles where D(v) v = F, without a limit cycle
+  AdmittanceParams p = sphere_params();
+  p.mass_kg = 0.5;
+  FrictionSpec fs;
+  fs.damping_translational_nspm = 50.0;
+  fs.has_speed_limit = true;
+  fs.v_safe_mps = 0.25;
+  fs.d_safe_nspm = 800.0;
+  fs.dv_safe_mps = 0.01;
+  p.friction = make_friction(fs);
+  p.max_tcp_speed_mps = 1.0;  // soft limit only
+  for (int pred = 0; pred < 2; ++pred) {
+    p.friction_predictor = pred == 1;
+    AdmittanceState s;
+    admittance_reset_to(p, Pose::identity(), s);
+    AdmittanceInputs in;
+    in.enable = true;
+    in.force_w_n = Vec3(150, 0, 0);
+    AdmittanceOutputs o;
+    double vmin = 1e9, vmax = 0;
+    for (int k = 0; k < 1000; ++k) {
+      admittance_step(p, in, s, o, 0.002);
+      if (k >= 900) {
+        vmin = std::min(vmin, o.v_P_mps.x());
+        vmax = std::max(vmax, o.v_P_mps.x());
+      }
+    }
+    std::printf("light tool, safety friction, predictor %d: v in [%.5f, %.5f] m/s\n", pred, vmin, vmax);
+    if (pred == 1) {
+      EXPECT_LT(vmax - vmin, 1e-6);
+      const double v = o.v_P_mps.x();
+      const double D = 50.0 + 750.0 / (1.0 + std::exp(-200.0 * (v - 0.25)));
+      EXPECT_NEAR(D * v, 150.0, 1e-3);
+    }
+  }
+}
