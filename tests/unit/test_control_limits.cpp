@@ -376,3 +376,53 @@ TEST(Finite, NonFiniteInputKeepsThePoseAndFlags) {
   EXPECT_FALSE(o.non_finite);
   EXPECT_GT(o.P.p.x(), r.x());
 }
+
+TEST(Walls, LightToolOrLongLeverDoesNotChatter) {
+  // explicit wall damping 1000 N s/m on a 0.5 kg tool (D dt / m = 4) or at a 0.3 m lever of the
+  // 50 kg tool (effective mass 1/(1/50 + 0.3^2/0.05) = 0.55 kg) would flip sign every step:
+  // the stability guard keeps the contact smooth
+  for (int run = 0; run < 4; ++run) {
+    const int variant = run % 2;
+    const bool guard = run < 2;
+    AdmittanceParams p = cell_params();
+    p.wall_stability_guard = guard;
+    Pose P0 = make_pose(Vec3(1.09, 0, 1.0), Vec3::Zero());
+    if (variant == 0) {
+      p.mass_kg = 0.5;
+      p.frames.tcp = Pose::identity();
+    } else {
+      p.frames.tcp = make_pose(Vec3(0, 0, 0.3), Vec3::Zero());
+      P0 = make_pose(Vec3(1.09, 0, 1.3), Vec3(kPi, 0, 0));  // TCP 0.3 m below P, 10 mm off the wall
+    }
+    AdmittanceState s;
+    start_at(p, P0, s);
+    AdmittanceInputs in;
+    in.enable = true;
+    in.walls = front_wall();
+    in.force_w_n = Vec3(30, 0, 0);
+    AdmittanceOutputs o;
+    double prev_fx = 0, max_jump = 0;
+    int sign_flips = 0;
+    double prev_dv = 0;
+    Vec3 prev_v = Vec3::Zero();
+    for (int k = 0; k < 2000; ++k) {
+      admittance_step(p, in, s, o, 0.002);
+      if (o.wall_mu_m > 0.001) {
+        max_jump = std::max(max_jump, std::fabs(o.wall_force_w_n.x() - prev_fx));
+        const double dv = o.v_P_mps.x() - prev_v.x();
+        if (dv * prev_dv < 0 && std::fabs(dv) > 1e-4) ++sign_flips;
+        prev_dv = dv;
+      }
+      prev_fx = o.wall_force_w_n.x();
+      prev_v = o.v_P_mps;
+    }
+    std::printf("wall contact variant %d, guard %d: largest force step %.3f N, acceleration sign flips %d, mu %.3f mm\n",
+                variant, guard, max_jump, sign_flips, 1e3 * o.wall_mu_m);
+    if (!guard) continue;  // shown for comparison only
+    EXPECT_LT(max_jump, 15.0);
+    EXPECT_LT(sign_flips, 5);
+    if (variant == 0) {
+      EXPECT_NEAR(o.wall_mu_m, 30.0 / 5000.0, 0.01 * 0.006);
+    }
+  }
+}
