@@ -150,7 +150,10 @@ struct IkInputs {
   Joints q_prev_rad = Joints::Zero();     ///< previous joint reference, rad
   Joints dq_prev_radps = Joints::Zero();  ///< previous joint velocity reference, rad/s
   Pose target;                            ///< flange target pose at the end of the step (has_target)
-  Vec6 twist = Vec6::Zero();              ///< flange twist [v (m/s); w (rad/s)], world frame
+  /// Flange twist [v (m/s) of the flange origin; w (rad/s)], world frame, at the target: the
+  /// feed-forward. Leave it zero only for a target at rest (a moving target without it lags by
+  /// about v^2 / (2 a)). With has_target false it is the command itself.
+  Vec6 twist = Vec6::Zero();
   bool has_target = true;                 ///< false: target = FK(q_prev) moved by twist * dt
   double dt_s = 0.002;                    ///< step, s (> 0)
 };
@@ -194,9 +197,11 @@ void ik_reset(IkState& st, const Joints& q_rad);
 
 /// One 500 Hz step: joint reference that moves the flange from FK(q_prev) to the target.
 /// Damped least squares on the pose error (damping grows as sigma_min falls), re-anchored on the
-/// nearest closed-form branch when well conditioned, then the limits: position (braking bound
-/// sqrt(2 a d) in front of each limit, blocked joints taken out of the solve, the others keep
-/// moving), speed (uniform scaling of dq), acceleration (uniform scaling when possible).
+/// nearest closed-form branch when well conditioned; the part of the step beyond the feed-forward
+/// (a lag) is caught up at most at the braking speed sqrt(2 a |lag|); then the limits: position
+/// (braking bound sqrt(2 a d) in front of each limit, blocked joints taken out of the solve, the
+/// others keep moving), speed (uniform scaling of dq), acceleration (uniform scaling when possible,
+/// per joint otherwise). Priority: position limits > speed > acceleration.
 void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out);
 
 }  // namespace kin
