@@ -453,3 +453,59 @@ TEST(DiagEncoders, ScalingRoundingAndSaturation) {
   EXPECT_EQ(f.data[6], 0x34);
   EXPECT_EQ(f.data[7], 0x12);
 }
+
+// Closed loop pendant frames -> PendantMonitor -> safety_step: corrupted
+// streams never enable motion; a clean stream does (released -> center).
+namespace {
+enum class Corrupt { none, bad_crc, stuck_counter, disagree, counter_jump };
+bool ever_moves(Corrupt c, int* faults_out = nullptr) {
+  PendantMonitor mon(PendantParams{}, 0);
+  SafetyParams p;
+  SafetyInputs in;
+  SafetyState st;
+  SafetyOutputs out;
+  in.c4g_link_ok = true;
+  in.c4g_drive_on = true;
+  in.bias_done = true;
+  uint8_t counter = 0;
+  bool moved = false;
+  FaultMask faults = 0;
+  for (int k = 0; k < 2000; ++k) {  // 4 s of 2 ms cycles
+    const int64_t t = int64_t(k) * 2 * kMs;
+    const bool center_phase = (k / 100) % 2 == 1;  // 0.2 s released, 0.2 s center, ...
+    if (k % 5 == 0) {
+      if (c != Corrupt::stuck_counter || k < 50) counter = static_cast<uint8_t>((counter + (c == Corrupt::counter_jump && k > 50 ? 5 : 1)) & 0xF);
+      const Enable a = center_phase ? Enable::center : Enable::released;
+      const Enable b = (c == Corrupt::disagree && center_phase) ? Enable::released : a;
+      uint8_t buttons = (k % 400 == 300) ? btn(Button::reset) : 0;
+      mon.on_frame(pframe(a, b, buttons, counter, c == Corrupt::bad_crc), t);
+    }
+    const PendantReading r = mon.sample(t);
+    in.enable = r.enable;
+    in.button_edges = r.rising;
+    in.pendant_lost = r.lost;
+    in.pendant_invalid = r.invalid;
+    safety_step(p, in, st, out, 0.002);
+    moved |= out.motion_allowed;
+    faults |= out.faults_latched;
+  }
+  if (faults_out) *faults_out = static_cast<int>(faults);
+  return moved;
+}
+}  // namespace
+
+TEST(PendantToSafety, CorruptedStreamsNeverEnableMotion) {
+  int f = 0;
+  EXPECT_TRUE(ever_moves(Corrupt::none, &f));
+  EXPECT_EQ(f, 0);
+  EXPECT_FALSE(ever_moves(Corrupt::bad_crc, &f));
+  EXPECT_TRUE(f & fault_bit(Fault::pendant_invalid));
+  EXPECT_FALSE(ever_moves(Corrupt::stuck_counter, &f));
+  EXPECT_TRUE(f & fault_bit(Fault::pendant_invalid));
+  EXPECT_FALSE(ever_moves(Corrupt::counter_jump, &f));
+  EXPECT_TRUE(f & fault_bit(Fault::pendant_invalid));
+  // disagreeing channels: the less permissive channel is used, and after
+  // 20 ms the disagreement is a fault
+  EXPECT_FALSE(ever_moves(Corrupt::disagree, &f));
+  EXPECT_TRUE(f & fault_bit(Fault::pendant_invalid));
+}
