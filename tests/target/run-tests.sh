@@ -265,11 +265,10 @@ wtp_tests() {
   awk '{ k = ($4 != "") ? $4 : $3; if (k != last) print; last = k }' $T/state | head -20 | sed 's/^/INFO state: /'
   set -- $(awk '/^segment/ { sub("t=", "", $5); printf "%s ", $5 }' $T/seg)
   if [ $# -ge 5 ]; then
-    end=$(awk -v t="$5" 'BEGIN { print t + 1.0 }')
     s_ready=$(states_between $T/state "$1" "$2")
     s_guide=$(states_between $T/state "$2" "$3")
     s_rel=$(states_between $T/state "$3" "$4")
-    s_bad=$(states_between $T/state "$(awk -v t="$4" 'BEGIN { print t + 0.1 }')" "$5")
+    s_bad=$(states_between $T/state "$(awk -v t="$4" 'BEGIN { printf "%.6f", t + 0.1 }')" "$5")
     info "states: released [$s_ready] center [$s_guide] released [$s_rel] bad-crc center [$s_bad]"
     case " $s_ready" in *" ready "*) r1=0 ;; *) r1=1 ;; esac
     case " $s_guide" in *" guiding "*) r2=0 ;; *) r2=1 ;; esac
