@@ -72,6 +72,7 @@ struct C4gSimStats {
   uint64_t cycle_sent = 0;         ///< cycle packets handed out
   uint64_t replies = 0;            ///< correct replies received
   uint64_t missing_replies = 0;    ///< packets that got no reply before the next one
+  uint64_t late_replies = 0;       ///< correct-looking replies to an earlier packet (arrived after its window)
   uint64_t bad_replies = 0;        ///< replies with wrong size/seq/content or non-finite values
   uint64_t handshake_restarts = 0; ///< start-ups begun again because a handshake reply was missing/wrong
   uint64_t following_errors = 0;   ///< following errors detected
@@ -180,6 +181,7 @@ struct C4gSimUdpOptions {
   std::string bind = "0.0.0.0";        ///< local address
   int local_port = 0;                  ///< local port (0 = any)
   double duration_s = 10.0;            ///< run time (real time)
+  int rt_priority = 0;                 ///< SCHED_FIFO priority of the running thread (1..98; 0 = leave; best effort)
 };
 
 /// Runs the controller against the box in real time (CLOCK_MONOTONIC, 2 ms period) until

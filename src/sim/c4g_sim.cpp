@@ -292,13 +292,19 @@ int C4gSimController::make_packet(double t_s, uint8_t* buf, int cap) {
 }
 
 bool C4gSimController::on_reply(const uint8_t* buf, int len, double t_s) {
-  if (!awaiting_ || got_reply_ || buf == nullptr || len != expect_len_ || len < kHdr) {
+  if (buf == nullptr || len < kHdr) {
     ++st_.bad_replies;
     return false;
   }
   Rd r{buf};
-  if (r.i32() != expect_seq_) {
-    ++st_.bad_replies;
+  const int32_t rseq = r.i32();
+  if (!awaiting_ || got_reply_ || len != expect_len_ || rseq != expect_seq_) {
+    // a reply to one of the previous packets (seq behind, same size): late, not wrong
+    const int32_t behind = ((expect_seq_ - 1) - (rseq - 1) + 2 * kSeqTop) % kSeqTop;
+    if (len == expect_len_ && rseq >= 1 && rseq <= kSeqTop && (behind > 0 || got_reply_) && behind < 1000)
+      ++st_.late_replies;
+    else
+      ++st_.bad_replies;
     return false;
   }
   const bool handshake = sent_phase_ == C4gSimPhase::sync1 || sent_phase_ == C4gSimPhase::init ||

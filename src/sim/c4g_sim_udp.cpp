@@ -3,6 +3,8 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -56,6 +58,11 @@ bool run_c4g_sim_udp(C4gSimController& sim, const C4gSimUdpOptions& opt, std::st
     ::close(fd);
     return false;
   }
+  if (opt.rt_priority > 0) {  // best effort: without the right the run carries on unprioritised
+    sched_param sp{};
+    sp.sched_priority = opt.rt_priority;
+    pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+  }
   const int64_t period = int64_t(sim.config().sample_time_ms) * 1000000LL;
   const int64_t t0 = mono_ns() + 1000000LL;
   const int64_t dur = int64_t(opt.duration_s * 1e9);
@@ -108,6 +115,7 @@ std::string format_c4g_sim_stats(const C4gSimStats& s) {
     << "cycle_sent=" << s.cycle_sent << "\n"
     << "replies=" << s.replies << "\n"
     << "missing_replies=" << s.missing_replies << "\n"
+    << "late_replies=" << s.late_replies << "\n"
     << "bad_replies=" << s.bad_replies << "\n"
     << "handshake_restarts=" << s.handshake_restarts << "\n"
     << "following_errors=" << s.following_errors << "\n"

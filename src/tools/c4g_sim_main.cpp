@@ -1,7 +1,7 @@
 // build/c4g_sim: the simulated C4G open controller as a separate process over real UDP.
 //   c4g_sim --config c4g_sim.yaml --box 127.0.0.1:PORT --duration S
 //           [--drop-at N --drop-count K] [--delay-at N --delay-ms D] [--stop-at N]
-//           [--bind ADDR] [--local-port P]
+//           [--bind ADDR] [--local-port P] [--rt-priority N]
 // Fault options override the file's `faults`. Prints key=value statistics at exit.
 #include <csignal>
 #include <cstdio>
@@ -30,8 +30,10 @@ bool to_double(const char* s, double lo, double hi, double& out) {
   return true;
 }
 int usage(const char* what) {
-  std::fprintf(stderr, "c4g_sim: %s\nusage: c4g_sim --config F --box HOST:PORT --duration S [--drop-at N --drop-count K]"
-                       " [--delay-at N --delay-ms D] [--stop-at N] [--bind ADDR] [--local-port P]\n", what);
+  std::fprintf(stderr,
+               "c4g_sim: %s\nusage: c4g_sim --config F --box HOST:PORT --duration S [--drop-at N --drop-count K]"
+               " [--delay-at N --delay-ms D] [--stop-at N] [--bind ADDR] [--local-port P] [--rt-priority N]\n",
+               what);
   return 2;
 }
 }  // namespace
@@ -39,7 +41,7 @@ int usage(const char* what) {
 int main(int argc, char** argv) {
   std::string config, box;
   double duration = -1;
-  long drop_at = -2, drop_count = -1, delay_at = -2, stop_at = -2, local_port = 0;
+  long drop_at = -2, drop_count = -1, delay_at = -2, stop_at = -2, local_port = 0, rt_prio = 0;
   double delay_ms = -1;
   std::string bind = "0.0.0.0";
   for (int i = 1; i < argc; ++i) {
@@ -57,6 +59,7 @@ int main(int argc, char** argv) {
     else if (a == "--delay-ms") ok = to_double(v, 0.0, 1000.0, delay_ms);
     else if (a == "--stop-at") ok = to_long(v, -1, 1000000000L, stop_at);
     else if (a == "--local-port") ok = to_long(v, 0, 65535, local_port);
+    else if (a == "--rt-priority") ok = to_long(v, 0, 98, rt_prio);
     else return usage(("unknown option " + a).c_str());
     if (!ok) return usage(("bad value for " + a + " (got " + v + ")").c_str());
   }
@@ -88,6 +91,7 @@ int main(int argc, char** argv) {
   opt.bind = bind;
   opt.local_port = int(local_port);
   opt.duration_s = duration;
+  opt.rt_priority = int(rt_prio);
   std::string err;
   if (!wtp::run_c4g_sim_udp(sim, opt, err, &g_stop)) {
     std::fprintf(stderr, "c4g_sim: %s\n", err.c_str());
