@@ -594,7 +594,7 @@ std::string fmt_g4(double v) {
 std::string xr(const XyzRpy& x) { return "xyz " + v3(x.xyz) + " m, rpy " + v3(x.rpy) + " rad"; }
 }  // namespace
 
-void print_config_summary(const Config& c, std::ostream& os) {
+void print_config_summary(const Config& c, std::ostream& os) try {
   os << "config: " << c.source << " (hash " << c.hash << ")\n";
   os << "board: " << c.board.name << " (sensor " << to_string(c.board.sensor) << ", c4g " << to_string(c.board.c4g)
      << ", can " << to_string(c.board.can) << ")\n";
@@ -649,6 +649,8 @@ void print_config_summary(const Config& c, std::ostream& os) {
   os << "rt: enforce " << (c.rt.enforce ? "yes" : "no") << ", priority " << c.rt.priority << ", cpu " << c.rt.cpu
      << "; exec overrun_limit " << c.exec.overrun_limit << "; log max " << c.log.max_bytes << " B x " << c.log.keep
      << "\n";
+} catch (...) {
+  os << "(summary unavailable: out of memory)\n";
 }
 
 }  // namespace wtp

@@ -23,11 +23,12 @@ bool parse_fault_kind(const std::string& s, FaultKind& out) {
 
 namespace {
 
-std::vector<std::string> names_of(const char* const* n, int count) { return std::vector<std::string>(n, n + count); }
-
-const std::vector<std::string>& enable_names() {
-  static const char* const n[] = {"released", "center", "panic"};
-  static const std::vector<std::string> v = names_of(n, 3);
+const std::vector<std::string>& enable_names() {  // released | center | panic (not `unknown`)
+  static const std::vector<std::string> v = [] {
+    std::vector<std::string> r;
+    for (Enable e : {Enable::released, Enable::center, Enable::panic}) r.emplace_back(to_string(e));
+    return r;
+  }();
   return v;
 }
 const std::vector<std::string>& button_names() {

@@ -357,7 +357,7 @@ const Diagnostic* Diagnostics::find(const std::string& path) const {
 
 void Diagnostics::print(std::ostream& os) const { os << str(); }
 
-std::string Diagnostics::str() const {
+std::string Diagnostics::str() const try {
   std::vector<const Diagnostic*> v;
   v.reserve(items_.size());
   for (const Diagnostic& x : items_) v.push_back(&x);
@@ -378,6 +378,8 @@ std::string Diagnostics::str() const {
     s += '\n';
   }
   return s;
+} catch (...) {
+  return std::string();
 }
 
 // ----------------------------------------------------------------------- Node
@@ -513,7 +515,7 @@ std::string join_path(const std::string& parent, const std::string& key) {
 
 std::string index_path(const std::string& parent, std::size_t i) { return parent + "[" + std::to_string(i) + "]"; }
 
-bool read_double(const Node& n, const std::string& path, Diagnostics& d, double& out, const Range& r) {
+bool read_double(const Node& n, const std::string& path, Diagnostics& d, double& out, const Range& r) try {
   if (!n.is_scalar() || n.is_null() || !n.plain) {
     d.error(n.mark, path, "expected a number", n.describe());
     return false;
@@ -543,9 +545,11 @@ bool read_double(const Node& n, const std::string& path, Diagnostics& d, double&
   }
   out = v;
   return true;
+} catch (...) {
+  return false;
 }
 
-bool read_int(const Node& n, const std::string& path, Diagnostics& d, int64_t& out, int64_t lo, int64_t hi) {
+bool read_int(const Node& n, const std::string& path, Diagnostics& d, int64_t& out, int64_t lo, int64_t hi) try {
   if (!n.is_scalar() || n.is_null() || !n.plain) {
     d.error(n.mark, path, "expected an integer", n.describe());
     return false;
@@ -571,9 +575,11 @@ bool read_int(const Node& n, const std::string& path, Diagnostics& d, int64_t& o
   }
   out = v;
   return true;
+} catch (...) {
+  return false;
 }
 
-bool read_bool(const Node& n, const std::string& path, Diagnostics& d, bool& out) {
+bool read_bool(const Node& n, const std::string& path, Diagnostics& d, bool& out) try {
   if (n.is_scalar() && n.plain) {
     const std::string& s = n.value;
     if (s == "true" || s == "True" || s == "TRUE") { out = true; return true; }
@@ -581,9 +587,11 @@ bool read_bool(const Node& n, const std::string& path, Diagnostics& d, bool& out
   }
   d.error(n.mark, path, "expected true or false", n.describe());
   return false;
+} catch (...) {
+  return false;
 }
 
-bool read_string(const Node& n, const std::string& path, Diagnostics& d, std::string& out, bool allow_empty) {
+bool read_string(const Node& n, const std::string& path, Diagnostics& d, std::string& out, bool allow_empty) try {
   if (!n.is_scalar() || n.is_null()) {
     d.error(n.mark, path, "expected a string", n.describe());
     return false;
@@ -594,10 +602,12 @@ bool read_string(const Node& n, const std::string& path, Diagnostics& d, std::st
   }
   out = n.value;
   return true;
+} catch (...) {
+  return false;
 }
 
 bool read_choice(const Node& n, const std::string& path, Diagnostics& d, const std::vector<std::string>& names,
-                 int& out) {
+                 int& out) try {
   std::string list;
   for (std::size_t i = 0; i < names.size(); ++i) {
     if (i) list += " | ";
@@ -612,9 +622,11 @@ bool read_choice(const Node& n, const std::string& path, Diagnostics& d, const s
   }
   d.error(n.mark, path, "must be one of " + list, n.describe());
   return false;
+} catch (...) {
+  return false;
 }
 
-bool read_doubles(const Node& n, const std::string& path, Diagnostics& d, double* out, int len, const Range& r) {
+bool read_doubles(const Node& n, const std::string& path, Diagnostics& d, double* out, int len, const Range& r) try {
   if (!n.is_sequence() || n.items.size() != static_cast<std::size_t>(len)) {
     d.error(n.mark, path, "expected a sequence of " + std::to_string(len) + " numbers", n.describe());
     return false;
@@ -628,9 +640,11 @@ bool read_doubles(const Node& n, const std::string& path, Diagnostics& d, double
       ok = false;
   }
   return ok;
+} catch (...) {
+  return false;
 }
 
-bool read_mat6(const Node& n, const std::string& path, Diagnostics& d, Mat6& out) {
+bool read_mat6(const Node& n, const std::string& path, Diagnostics& d, Mat6& out) try {
   if (!n.is_sequence() || n.items.size() != 6) {
     d.error(n.mark, path, "expected 6 rows of 6 numbers", n.describe());
     return false;
@@ -647,6 +661,8 @@ bool read_mat6(const Node& n, const std::string& path, Diagnostics& d, Mat6& out
   }
   if (ok) out = m;
   return ok;
+} catch (...) {
+  return false;
 }
 
 // ------------------------------------------------------------------ MapReader
@@ -667,12 +683,14 @@ Mark MapReader::mark() const { return node_ ? node_->mark : absent_mark_; }
 
 std::string MapReader::child(const char* key) const { return join_path(path_, key); }
 
-const Node* MapReader::get(const char* key, Req req) {
+const Node* MapReader::get(const char* key, Req req) try {
   known_.emplace_back(key);
   if (!ok_) return nullptr;
   const Node* n = node_ ? node_->find(key) : nullptr;
   if (!n && req == Req::required) d_.error(mark(), child(key), "missing required key", "nothing");
   return n;
+} catch (...) {
+  return nullptr;
 }
 
 Mark MapReader::mark_of(const char* key) const {
@@ -680,52 +698,66 @@ Mark MapReader::mark_of(const char* key) const {
   return n ? n->mark : mark();
 }
 
-bool MapReader::num(const char* key, double& out, const Range& r, Req req) {
+bool MapReader::num(const char* key, double& out, const Range& r, Req req) try {
   const Node* n = get(key, req);
   if (!n) return ok_ && req == Req::optional;
   return read_double(*n, child(key), d_, out, r);
+} catch (...) {
+  return false;
 }
 
-bool MapReader::integer(const char* key, int64_t& out, int64_t lo, int64_t hi, Req req) {
+bool MapReader::integer(const char* key, int64_t& out, int64_t lo, int64_t hi, Req req) try {
   const Node* n = get(key, req);
   if (!n) return ok_ && req == Req::optional;
   return read_int(*n, child(key), d_, out, lo, hi);
+} catch (...) {
+  return false;
 }
 
-bool MapReader::integer(const char* key, int& out, int64_t lo, int64_t hi, Req req) {
+bool MapReader::integer(const char* key, int& out, int64_t lo, int64_t hi, Req req) try {
   int64_t v = out;
   lo = std::max<int64_t>(lo, INT32_MIN);
   hi = std::min<int64_t>(hi, INT32_MAX);
   if (!integer(key, v, lo, hi, req)) return false;
   out = static_cast<int>(v);
   return true;
+} catch (...) {
+  return false;
 }
 
-bool MapReader::boolean(const char* key, bool& out, Req req) {
+bool MapReader::boolean(const char* key, bool& out, Req req) try {
   const Node* n = get(key, req);
   if (!n) return ok_ && req == Req::optional;
   return read_bool(*n, child(key), d_, out);
+} catch (...) {
+  return false;
 }
 
-bool MapReader::str(const char* key, std::string& out, Req req, bool allow_empty) {
+bool MapReader::str(const char* key, std::string& out, Req req, bool allow_empty) try {
   const Node* n = get(key, req);
   if (!n) return ok_ && req == Req::optional;
   return read_string(*n, child(key), d_, out, allow_empty);
+} catch (...) {
+  return false;
 }
 
-bool MapReader::choice(const char* key, const std::vector<std::string>& names, int& out, Req req) {
+bool MapReader::choice(const char* key, const std::vector<std::string>& names, int& out, Req req) try {
   const Node* n = get(key, req);
   if (!n) return ok_ && req == Req::optional;
   return read_choice(*n, child(key), d_, names, out);
+} catch (...) {
+  return false;
 }
 
-bool MapReader::mat6(const char* key, Mat6& out, Req req) {
+bool MapReader::mat6(const char* key, Mat6& out, Req req) try {
   const Node* n = get(key, req);
   if (!n) return ok_ && req == Req::optional;
   return read_mat6(*n, child(key), d_, out);
+} catch (...) {
+  return false;
 }
 
-void MapReader::finish() {
+void MapReader::finish() try {
   if (!node_ || !ok_) return;
   for (std::size_t i = 0; i < node_->keys.size(); ++i) {
     const std::string& k = node_->keys[i];
@@ -741,6 +773,7 @@ void MapReader::finish() {
     d_.error(node_->key_marks[i], child(k.c_str()),
              uniq.empty() ? std::string("unknown key") : "unknown key, expected one of: " + list, k);
   }
+} catch (...) {
 }
 
 }  // namespace wtp
