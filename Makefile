@@ -26,7 +26,7 @@ LIB      := $(BUILD)/libwtp.a
 MAIN_SRC := $(wildcard src/main/*.cpp)
 MAIN_OBJ := $(MAIN_SRC:%.cpp=$(BUILD)/obj/%.o)
 TOOL_SRC := $(wildcard src/tools/*.cpp)
-TOOLS    := $(TOOL_SRC:src/tools/%.cpp=$(BUILD)/%)
+TOOLS    := $(TOOL_SRC:src/tools/%.cpp=$(BUILD)/%) $(BUILD)/c4g_sim
 UNIT_SRC := $(wildcard tests/unit/test_*.cpp)
 UNIT_BIN := $(UNIT_SRC:tests/unit/%.cpp=$(BUILD)/tests/unit/%)
 INT_SRC  := $(wildcard tests/integration/test_*.cpp)
@@ -53,6 +53,10 @@ $(LIB): $(LIB_OBJ)
 
 $(BUILD)/wtp: $(MAIN_OBJ) $(LIB)
 	$(CXX) $(LDFLAGS) $(MAIN_OBJ) $(LIB) $(LDLIBS) -o $@
+
+# The separate-process simulated C4G controller.
+$(BUILD)/c4g_sim: $(BUILD)/obj/src/tools/c4g_sim_main.o $(LIB)
+	$(CXX) $(LDFLAGS) $< $(LIB) $(LDLIBS) -o $@
 
 $(BUILD)/%: $(BUILD)/obj/src/tools/%.o $(LIB)
 	$(CXX) $(LDFLAGS) $< $(LIB) $(LDLIBS) -o $@

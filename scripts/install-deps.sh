@@ -9,7 +9,7 @@ pkgs=(g++ make libeigen3-dev libcomedi-dev libyaml-dev libsocketcan-dev
 # "fuzz" for the libFuzzer targets and sanitizer builds.
 for g in "$@"; do
   case "$g" in
-    image) pkgs+=(qemu-system-x86 busybox-static kmod cpio xz-utils zstd) ;;
+    image) pkgs+=(qemu-system-x86 busybox-static kmod cpio xz-utils zstd iproute2) ;;
     fuzz)  pkgs+=(clang-14 libclang-rt-14-dev) ;;
     *) echo "install-deps: unknown group '$g'" >&2; exit 2 ;;
   esac

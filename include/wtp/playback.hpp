@@ -56,6 +56,12 @@ class Playback {
   /// Loads the waypoints (at most kMaxProgramPoints; extra ones are refused).
   bool load(const Joints* points, int count);
   int point_count() const { return count_; }
+  /// Appends one waypoint (false when full or not finite; refused while playing).
+  bool append(const Joints& q) {
+    if (active_ || count_ >= kMaxProgramPoints || !all_finite(q)) return false;
+    pts_[size_t(count_++)] = q;
+    return true;
+  }
   /// Starts from q_now (the current reference, at rest). Plans the first
   /// segment; each next segment is planned when the previous one ends.
   void start(const PlaybackParams& p, const Joints& q_now);

@@ -1,0 +1,110 @@
+// The `wtp` command: check | run | sim (CONTRACT section 1).
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "wtp/app.hpp"
+
+namespace {
+
+const char* kUsage =
+    "usage: wtp <command> [options]\n"
+    "\n"
+    "commands:\n"
+    "  check --config F            validate the configuration and print its summary\n"
+    "  run   --config F            boot the box on the board named in F until SIGINT/SIGTERM\n"
+    "  sim   --config F --scenario S [--log L.csv] [--program-out P.yaml [--force]]\n"
+    "        [--program-in P.yaml] [--realtime] [--seed N]\n"
+    "                              run the executive against the simulated cell\n"
+    "\n"
+    "exit status: 0 ok, 1 runtime failure, 2 invalid input\n"
+    "`wtp <command> --help` describes one command.\n";
+
+const char* kCheckHelp =
+    "usage: wtp check --config F\n"
+    "Validates F (every key typed and range-checked; unknown keys are errors) and prints\n"
+    "a summary: robot, sensor, tool, virtual tool, walls, limits and the slot table with\n"
+    "budgets. Problems are printed one per line as FILE:LINE:COL: key.path: what (got X).\n"
+    "Exit 0 valid, 2 invalid.\n";
+
+const char* kRunHelp =
+    "usage: wtp run --config F [--scenario S] [--log L.csv] [--program-out P.yaml [--force]]\n"
+    "               [--program-in P.yaml] [--duration S]\n"
+    "Boots the box on the board named in F (sim: the simulated cell in real time; cell:\n"
+    "Comedi, C4G UDP, SocketCAN) and runs until SIGINT/SIGTERM (or --duration seconds).\n"
+    "On a signal the robot is brought to a hold, the log and program are flushed, and the\n"
+    "C4G is told to leave open mode. On board: sim the operator comes from --scenario or\n"
+    "from the pendant tool (scripts/pendant.py, CAN over UDP).\n"
+    "Exit 0, 1 runtime failure, 2 invalid input.\n";
+
+const char* kSimHelp =
+    "usage: wtp sim --config F --scenario S [--log L.csv] [--program-out P.yaml [--force]]\n"
+    "               [--program-in P.yaml] [--realtime] [--seed N]\n"
+    "Runs the executive against the simulated cell driven by scenario S, on a virtual\n"
+    "clock (deterministic: same scenario and seed give the same log) unless --realtime.\n"
+    "--log writes the run log (CSV) and L.meta.yaml beside it; --program-out writes the\n"
+    "taught program (refuses an existing file unless --force); --program-in loads the\n"
+    "program that `play` on the pendant plays back.\n"
+    "Exit 0 the scenario ran to its end (faults it caused are in the log), 2 invalid input.\n";
+
+bool is_help(const char* a) { return std::strcmp(a, "--help") == 0 || std::strcmp(a, "-h") == 0; }
+
+int bad_usage(const char* what, const char* arg) {
+  std::fprintf(stderr, "wtp: %s%s%s\n", what, arg ? ": " : "", arg ? arg : "");
+  std::fprintf(stderr, "try 'wtp --help'\n");
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) { std::fputs(kUsage, stderr); return 2; }
+  const char* cmd = argv[1];
+  if (is_help(cmd)) { std::fputs(kUsage, stdout); return 0; }
+  const bool is_check = std::strcmp(cmd, "check") == 0;
+  const bool is_run = std::strcmp(cmd, "run") == 0;
+  const bool is_sim = std::strcmp(cmd, "sim") == 0;
+  if (!is_check && !is_run && !is_sim) return bad_usage("unknown command", cmd);
+
+  wtp::AppOptions o;
+  for (int i = 2; i < argc; ++i) {
+    const char* a = argv[i];
+    auto value = [&](std::string& dst) -> bool {
+      if (i + 1 >= argc) return false;
+      dst = argv[++i];
+      return true;
+    };
+    if (is_help(a)) {
+      std::fputs(is_check ? kCheckHelp : is_run ? kRunHelp : kSimHelp, stdout);
+      return 0;
+    }
+    std::string num;
+    if (std::strcmp(a, "--config") == 0) { if (!value(o.config)) return bad_usage("--config needs a file", nullptr); }
+    else if (is_check) return bad_usage("unknown option for check", a);
+    else if (std::strcmp(a, "--scenario") == 0) { if (!value(o.scenario)) return bad_usage("--scenario needs a file", nullptr); }
+    else if (std::strcmp(a, "--log") == 0) { if (!value(o.log)) return bad_usage("--log needs a file", nullptr); }
+    else if (std::strcmp(a, "--program-out") == 0) { if (!value(o.program_out)) return bad_usage("--program-out needs a file", nullptr); }
+    else if (std::strcmp(a, "--program-in") == 0) { if (!value(o.program_in)) return bad_usage("--program-in needs a file", nullptr); }
+    else if (std::strcmp(a, "--force") == 0) o.force = true;
+    else if (std::strcmp(a, "--quiet") == 0) o.quiet = true;
+    else if (is_sim && std::strcmp(a, "--realtime") == 0) o.realtime = true;
+    else if (is_sim && std::strcmp(a, "--seed") == 0) {
+      if (!value(num)) return bad_usage("--seed needs a number", nullptr);
+      char* end = nullptr;
+      o.seed = std::strtoull(num.c_str(), &end, 0);
+      if (num.empty() || *end != '\0' || num[0] == '-') return bad_usage("--seed is not a non-negative integer", num.c_str());
+    } else if (is_run && std::strcmp(a, "--duration") == 0) {
+      if (!value(num)) return bad_usage("--duration needs seconds", nullptr);
+      char* end = nullptr;
+      o.duration_s = std::strtod(num.c_str(), &end);
+      if (num.empty() || *end != '\0' || !(o.duration_s > 0)) return bad_usage("--duration is not a positive number", num.c_str());
+    } else return bad_usage("unknown option", a);
+  }
+  if (o.config.empty()) return bad_usage("--config F is required", nullptr);
+  if (is_sim && o.scenario.empty()) return bad_usage("--scenario S is required", nullptr);
+  if (o.force && o.program_out.empty()) return bad_usage("--force goes with --program-out", nullptr);
+  if (is_check) return wtp::cmd_check(o);
+  if (is_run) return wtp::cmd_run(o);
+  return wtp::cmd_sim(o);
+}
