@@ -1,7 +1,7 @@
 // Differential inverse kinematics step for the 500 Hz loop (see include/wtp/kin.hpp):
 // damped least squares with variable damping, closed-form re-anchoring, joint limits.
 #include <Eigen/Cholesky>
-#include <Eigen/SVD>
+#include <Eigen/Eigenvalues>
 #include <cmath>
 
 #include "kin_internal.hpp"
@@ -90,24 +90,34 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
   }
   const Vec6 v = pose_error(Tc, Tt) / dt;  // twist that reaches the target in one step
 
-  const Eigen::JacobiSVD<Mat6> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Vec6 sig = svd.singularValues();
-  out.sigma_min = sig[5];
-  out.manipulability = sig.prod();  // = |det J|
+  // Singular values from the symmetric eigenproblem J^T J = V diag(sigma^2) V^T (3x faster than a
+  // 6x6 Jacobi SVD; the squared values lose nothing that matters at the damping threshold).
+  const Mat6 JtJ = J.transpose() * J;
+  const Eigen::SelfAdjointEigenSolver<Mat6> es(JtJ);
+  const Vec6 ev = es.eigenvalues().cwiseMax(0.0);  // sigma_i^2, ascending
+  const Mat6& V = es.eigenvectors();
+  const double sig_min = std::sqrt(ev[0]);
+  out.sigma_min = sig_min;
+  out.manipulability = std::sqrt(ev.prod());  // = |det J|
   double lambda2 = 0.0;
-  if (sig[5] < p.sigma_damp) {
-    const double r = sig[5] / p.sigma_damp;
+  if (sig_min < p.sigma_damp) {
+    const double r = sig_min / p.sigma_damp;
     lambda2 = p.lambda_max * p.lambda_max * (1.0 - r * r);
   }
   out.lambda = std::sqrt(lambda2);
+  // Damped pseudo-inverse: J^+ x = V diag(1 / (sigma^2 + lambda^2)) V^T J^T x
+  //                             (= V diag(sigma / (sigma^2 + lambda^2)) U^T x).
+  auto dls = [&](const Vec6& x) -> Joints {
+    Vec6 y = V.transpose() * (J.transpose() * x);
+    for (int i = 0; i < kJoints; ++i) {
+      const double den = ev[i] + lambda2;
+      y[i] = den > 1e-300 ? y[i] / den : 0.0;
+    }
+    return V * y;
+  };
 
-  // 4. Damped least squares: dq = V diag(s / (s^2 + lambda^2)) U^T v.
-  Vec6 utv = svd.matrixU().transpose() * v;
-  for (int i = 0; i < kJoints; ++i) {
-    const double den = sig[i] * sig[i] + lambda2;
-    utv[i] = den > 1e-300 ? utv[i] * sig[i] / den : 0.0;
-  }
-  const Joints dq_dls = svd.matrixV() * utv;
+  // 4. Damped least squares step (variable damping as sigma_min falls).
+  const Joints dq_dls = dls(v);
   const Joints q_dls = q + dq_dls * dt;
 
   // 5. Re-anchor on the closed-form branch nearest the DLS result when well conditioned.
@@ -116,7 +126,7 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
   const IkResult r = ik_nearest(kp, Tt, q_dls, p.weight, q_cf, &branch);
   Joints q_des = q_dls;
   out.mode = IkMode::dls;
-  if (r == IkResult::ok && sig[5] >= p.sigma_anchor && (q_cf - q_dls).cwiseAbs().maxCoeff() <= p.anchor_tol_rad) {
+  if (r == IkResult::ok && sig_min >= p.sigma_anchor && (q_cf - q_dls).cwiseAbs().maxCoeff() <= p.anchor_tol_rad) {
     q_des = q_cf;
     out.mode = IkMode::closed_form;
     st.branch = branch;
@@ -124,13 +134,8 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
   // Feed-forward: the target's own joint velocity (damped like the step). What is left of the step
   // beyond it is a lag to catch up; the catch-up speed is bounded per joint by the braking bound
   // sqrt(2 a |lag|) (one factor for all joints) so a jump of the target is approached without overshoot.
-  Vec6 utw = svd.matrixU().transpose() * in.twist;
-  for (int i = 0; i < kJoints; ++i) {
-    const double den = sig[i] * sig[i] + lambda2;
-    utw[i] = den > 1e-300 ? utw[i] * sig[i] / den : 0.0;
-  }
   // (With a twist command the target is defined one step ahead: the whole step is feed-forward.)
-  const Joints dq_ff = in.has_target ? Joints(svd.matrixV() * utw) : Joints((q_des - q) / dt);
+  const Joints dq_ff = in.has_target ? dls(in.twist) : Joints((q_des - q) / dt);
   const Joints lag = (q_des - q) - dq_ff * dt;
   double c_lag = 1.0;
   for (int i = 0; i < kJoints; ++i) {

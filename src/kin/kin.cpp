@@ -2,6 +2,7 @@
 // COMAU Smart SiX (CONTRACT section 5). See include/wtp/kin.hpp.
 #include "wtp/kin.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "kin_internal.hpp"
@@ -23,8 +24,20 @@ double snap(double x) {
 DhTrig make_trig(const KinParams& kp) {
   DhTrig t;
   for (int i = 0; i < kJoints; ++i) {
-    t.ca[i] = snap(std::cos(kp.alpha_rad[i]));
-    t.sa[i] = snap(std::sin(kp.alpha_rad[i]));
+    const double a = kp.alpha_rad[i];
+    // The usual twists exactly, without calling cos / sin.
+    if (a == 0.0) {
+      t.ca[i] = 1.0, t.sa[i] = 0.0;
+    } else if (a == kPi / 2) {
+      t.ca[i] = 0.0, t.sa[i] = 1.0;
+    } else if (a == -kPi / 2) {
+      t.ca[i] = 0.0, t.sa[i] = -1.0;
+    } else if (a == kPi || a == -kPi) {
+      t.ca[i] = -1.0, t.sa[i] = 0.0;
+    } else {
+      t.ca[i] = snap(std::cos(a));
+      t.sa[i] = snap(std::sin(a));
+    }
   }
   return t;
 }
@@ -38,7 +51,10 @@ Pose base_frame() {
 
 // T <- T * A_i(theta): A = Rz(theta) Tz(d) Tx(a) Rx(alpha).
 void apply_dh(Pose& T, double theta, double d, double a, double ca, double sa) {
-  const double c = std::cos(theta), s = std::sin(theta);
+  apply_dh_cs(T, std::cos(theta), std::sin(theta), d, a, ca, sa);
+}
+
+void apply_dh_cs(Pose& T, double c, double s, double d, double a, double ca, double sa) {
   // Position of frame i in frame i-1: (a c, a s, d).
   T.p += T.R.col(0) * (a * c) + T.R.col(1) * (a * s) + T.R.col(2) * d;
   // Rotation: columns x_i = (c, s, 0), y_i = (-s ca, c ca, sa), z_i = (s sa, -c sa, ca).
@@ -121,6 +137,11 @@ Vec6 pose_error(const Pose& a, const Pose& b) {
 double unwrap_near(double q, double ref, double lo, double hi, bool* fits) {
   constexpr double kTwoPi = 2.0 * kPi;
   constexpr double kTol = 1e-12;
+  // Fast path: q itself is the representation nearest ref, and it fits.
+  if (q >= lo - kTol && q <= hi + kTol && std::fabs(q - ref) <= kPi) {
+    if (fits) *fits = true;
+    return q;
+  }
   const double k_near = std::round((ref - q) / kTwoPi);
   const double k_lo = std::ceil((lo - kTol - q) / kTwoPi);
   const double k_hi = std::floor((hi + kTol - q) / kTwoPi);
@@ -146,10 +167,18 @@ double unwrap_near(double q, double ref, double lo, double hi, bool* fits) {
 //  Wrist (alpha4 = -pi/2, alpha5 = pi/2, alpha6 = pi): R_36 = Rz(th4) Ry(th5) Rz(th6) Rx(pi), i.e.
 //  M = R_36 Rx(pi) is a ZYZ Euler matrix: th5 = atan2(+-sqrt(M02^2 + M12^2), M22),
 //  th4 = atan2(+-M12, +-M02), th6 = atan2(+-M21, -+M20).
-int ik_branches(const KinParams& kp, const Pose& T, const Joints& q_near, IkBranches& out) {
+namespace {
+
+// Unverified closed-form candidates (up to 8): joints, branch bits, within-limits flags.
+struct Candidates {
+  std::array<Joints, kMaxBranches> q;
+  std::array<uint8_t, kMaxBranches> branch;
+  std::array<bool, kMaxBranches> in_limits;
+  int count = 0;
+};
+
+void ik_candidates(const KinParams& kp, const DhTrig& t, const Pose& T, const Joints& q_near, Candidates& out) {
   out.count = 0;
-  if (!all_finite(T.p) || !all_finite(T.R) || !all_finite(q_near)) return 0;
-  const DhTrig t = detail::make_trig(kp);
   const double d1 = kp.d_m[0], a1 = kp.a_m[0], a2 = kp.a_m[1], a3 = kp.a_m[2], d4 = kp.d_m[3],
                d6 = kp.d_m[5];
   const Vec3 z5_in_6(0.0, t.sa[5], t.ca[5]);
@@ -158,60 +187,77 @@ int ik_branches(const KinParams& kp, const Pose& T, const Joints& q_near, IkBran
   const Vec3 c0(c_w.x(), -c_w.y(), -c_w.z());
   const Mat3 R06 = detail::base_frame().R * T.R;
 
-  const double L3 = std::hypot(a3, d4);
+  const double L3 = std::sqrt(a3 * a3 + d4 * d4);
   const double beta = std::atan2(-d4, a3);
-  const double r = std::hypot(c0.x(), c0.y());
-  double th1_base;
+  const double cb = a3 / L3, sb = -d4 / L3;  // cos, sin of beta
+  const double r = std::sqrt(c0.x() * c0.x() + c0.y() * c0.y());
+  double th1_base, c1_base, s1_base;
   if (r < 1e-12) {
     th1_base = q_near[0] + kp.offset_rad[0];  // shoulder singularity: J1 free, keep it
+    c1_base = std::cos(th1_base);
+    s1_base = std::sin(th1_base);
   } else {
     th1_base = std::atan2(c0.y(), c0.x());
+    c1_base = c0.x() / r;
+    s1_base = c0.y() / r;
   }
 
   for (int sh = 0; sh < 2; ++sh) {
     const double th1 = th1_base + (sh ? kPi : 0.0);
-    const double c1 = std::cos(th1), s1 = std::sin(th1);
+    const double c1 = sh ? -c1_base : c1_base, s1 = sh ? -s1_base : s1_base;
     const double X = c1 * c0.x() + s1 * c0.y() - a1;
     const double Y = c0.z() - d1;
     const double D = (X * X + Y * Y - a2 * a2 - L3 * L3) / (2.0 * a2 * L3);
     if (!(std::fabs(D) <= 1.0 + 1e-10)) continue;  // out of reach for this shoulder (or NaN)
-    const double Dc = clampd(D, -1.0, 1.0);
-    const double phi0 = std::acos(Dc);
+    const double cphi = clampd(D, -1.0, 1.0);
+    const double sphi0 = std::sqrt(1.0 - cphi * cphi);
+    const double phi0 = std::atan2(sphi0, cphi);
+    const double psi = std::atan2(Y, X);
+    const double rho = std::sqrt(X * X + Y * Y);
+    const double cA = rho > 0.0 ? X / rho : 1.0, sA = rho > 0.0 ? Y / rho : 0.0;
+    // Frame 1 (joint 1 only), shared by both elbows.
+    Pose T1;
+    detail::apply_dh_cs(T1, c1, s1, d1, a1, t.ca[0], t.sa[0]);
     for (int el = 0; el < 2; ++el) {
       const double phi = el ? -phi0 : phi0;
-      const double th2 = std::atan2(Y, X) - std::atan2(L3 * std::sin(phi), a2 + L3 * std::cos(phi));
+      const double sphi = el ? -sphi0 : sphi0;
+      // th2 = psi - atan2(L3 sin phi, a2 + L3 cos phi); th3 = beta - phi (cos / sin by angle sums).
+      const double bx = a2 + L3 * cphi, by = L3 * sphi;
+      const double bn = std::sqrt(bx * bx + by * by);
+      const double cB = bn > 0.0 ? bx / bn : 1.0, sB = bn > 0.0 ? by / bn : 0.0;
+      const double th2 = psi - std::atan2(by, bx);
       const double th3 = beta - phi;
+      const double c2 = cA * cB + sA * sB, s2 = sA * cB - cA * sB;
+      const double c3 = cb * cphi + sb * sphi, s3 = sb * cphi - cb * sphi;
       // Orientation of frame 3.
-      Pose T3;  // in frame 0 (identity base)
-      detail::apply_dh(T3, th1, d1, a1, t.ca[0], t.sa[0]);
-      detail::apply_dh(T3, th2, kp.d_m[1], a2, t.ca[1], t.sa[1]);
-      detail::apply_dh(T3, th3, kp.d_m[2], a3, t.ca[2], t.sa[2]);
+      Pose T3 = T1;  // in frame 0 (identity base)
+      detail::apply_dh_cs(T3, c2, s2, kp.d_m[1], a2, t.ca[1], t.sa[1]);
+      detail::apply_dh_cs(T3, c3, s3, kp.d_m[2], a3, t.ca[2], t.sa[2]);
       Mat3 M = T3.R.transpose() * R06;
       M.col(1) = -M.col(1);  // * Rx(pi): negate columns y and z
       M.col(2) = -M.col(2);
-      const double s5 = std::hypot(M(0, 2), M(1, 2));
-      for (int wr = 0; wr < 2; ++wr) {
-        double th4, th5, th6;
-        if (s5 < 1e-12) {
-          // Wrist singularity: only th4 + th6 (c5 = 1) or th4 - th6 (c5 = -1) is fixed; keep J4.
-          th4 = q_near[3] + kp.offset_rad[3] + (wr ? kPi : 0.0);
-          if (M(2, 2) > 0.0) {
-            th5 = 0.0;
-            th6 = std::atan2(M(1, 0), M(0, 0)) - th4;
-          } else {
-            th5 = kPi;
-            th6 = th4 - std::atan2(-M(1, 0), -M(0, 0));
-          }
-          if (wr) th5 = -th5;
-        } else if (!wr) {
-          th5 = std::atan2(s5, M(2, 2));
-          th4 = std::atan2(M(1, 2), M(0, 2));
-          th6 = std::atan2(M(2, 1), -M(2, 0));
+      const double s5 = std::sqrt(M(0, 2) * M(0, 2) + M(1, 2) * M(1, 2));
+      double w4 = 0.0, w5 = 0.0, w6 = 0.0;  // the non-flipped wrist
+      if (s5 < 1e-12) {
+        // Wrist singularity: only th4 + th6 (c5 = 1) or th4 - th6 (c5 = -1) is fixed; keep J4.
+        w4 = q_near[3] + kp.offset_rad[3];
+        if (M(2, 2) > 0.0) {
+          w5 = 0.0;
+          w6 = std::atan2(M(1, 0), M(0, 0)) - w4;
         } else {
-          th5 = std::atan2(-s5, M(2, 2));
-          th4 = std::atan2(-M(1, 2), -M(0, 2));
-          th6 = std::atan2(-M(2, 1), M(2, 0));
+          w5 = kPi;
+          w6 = w4 - std::atan2(-M(1, 0), -M(0, 0));
         }
+      } else {
+        w5 = std::atan2(s5, M(2, 2));
+        w4 = std::atan2(M(1, 2), M(0, 2));
+        w6 = std::atan2(M(2, 1), -M(2, 0));
+      }
+      for (int wr = 0; wr < 2; ++wr) {
+        // Flipped wrist: Rz(th4 + pi) Ry(-th5) Rz(th6 + pi) = Rz(th4) Ry(th5) Rz(th6).
+        const double th4 = wr ? w4 + kPi : w4;
+        const double th5 = wr ? -w5 : w5;
+        const double th6 = wr ? w6 + kPi : w6;
         const double th[6] = {th1, th2, th3, th4, th5, th6};
         Joints q;
         bool lim = true;
@@ -220,42 +266,78 @@ int ik_branches(const KinParams& kp, const Pose& T, const Joints& q_near, IkBran
           q[i] = unwrap_near(th[i] - kp.offset_rad[i], q_near[i], kp.q_min_rad[i], kp.q_max_rad[i], &fits);
           lim = lim && fits;
         }
-        // Check by forward kinematics.
-        const Pose Tq = detail::fk_flange(kp, t, q);
-        double ep, er;
-        detail::residual(Tq, T, ep, er);
-        if (!(ep <= kIkResidualTol && er <= kIkResidualTol)) continue;
+        if (!all_finite(q)) continue;
         const int k = out.count++;
-        out.q_rad[k] = q;
+        out.q[k] = q;
         out.branch[k] = static_cast<uint8_t>((sh ? kShoulderBack : 0) | (el ? kElbowNeg : 0) |
                                              (wr ? kWristFlip : 0));
         out.in_limits[k] = lim;
-        out.err_p_m[k] = ep;
-        out.err_r_rad[k] = er;
       }
     }
+  }
+}
+
+// Forward-kinematics check of one candidate.
+bool verify(const KinParams& kp, const DhTrig& t, const Pose& T, const Joints& q, double& ep, double& er) {
+  detail::residual(detail::fk_flange(kp, t, q), T, ep, er);
+  return ep <= kIkResidualTol && er <= kIkResidualTol;
+}
+
+bool pose_ok(const Pose& T, const Joints& q_near) {
+  return all_finite(T.p) && all_finite(T.R) && all_finite(q_near);
+}
+
+}  // namespace
+
+int ik_branches(const KinParams& kp, const Pose& T, const Joints& q_near, IkBranches& out) {
+  out.count = 0;
+  if (!pose_ok(T, q_near)) return 0;
+  const DhTrig t = detail::make_trig(kp);
+  Candidates c;
+  ik_candidates(kp, t, T, q_near, c);
+  for (int j = 0; j < c.count; ++j) {
+    double ep, er;
+    if (!verify(kp, t, T, c.q[j], ep, er)) continue;  // off by more than 1e-9: rejected
+    const int k = out.count++;
+    out.q_rad[k] = c.q[j];
+    out.branch[k] = c.branch[j];
+    out.in_limits[k] = c.in_limits[j];
+    out.err_p_m[k] = ep;
+    out.err_r_rad[k] = er;
   }
   return out.count;
 }
 
 IkResult ik_nearest(const KinParams& kp, const Pose& T_flange, const Joints& q_near, const Joints& weight,
                     Joints& q_out, uint8_t* branch_out) {
-  IkBranches br;
-  if (ik_branches(kp, T_flange, q_near, br) == 0) return IkResult::unreachable;
-  int best = -1;
-  double best_d = 0.0;
-  for (int k = 0; k < br.count; ++k) {
-    if (!br.in_limits[k]) continue;
-    const double d = (weight.array() * (br.q_rad[k] - q_near).array().square()).sum();
-    if (best < 0 || d < best_d) {
-      best = k;
-      best_d = d;
-    }
+  if (!pose_ok(T_flange, q_near)) return IkResult::unreachable;
+  const DhTrig t = detail::make_trig(kp);
+  Candidates c;
+  ik_candidates(kp, t, T_flange, q_near, c);
+  // Candidates in order of weighted distance; the first in-limits one that passes the FK check wins
+  // (so usually one FK evaluation instead of eight). Any verified one means reachable.
+  std::array<double, kMaxBranches> dist;
+  std::array<int, kMaxBranches> order;
+  for (int k = 0; k < c.count; ++k) {
+    dist[k] = (weight.array() * (c.q[k] - q_near).array().square()).sum();
+    order[k] = k;
   }
-  if (best < 0) return IkResult::out_of_limits;
-  q_out = br.q_rad[best];
-  if (branch_out) *branch_out = br.branch[best];
-  return IkResult::ok;
+  for (int i = 1; i < c.count; ++i)  // insertion sort, at most 8
+    for (int j = i; j > 0 && dist[order[j]] < dist[order[j - 1]]; --j) std::swap(order[j], order[j - 1]);
+  for (int i = 0; i < c.count; ++i) {
+    const int k = order[i];
+    if (!c.in_limits[k]) continue;
+    double ep, er;
+    if (!verify(kp, t, T_flange, c.q[k], ep, er)) continue;
+    q_out = c.q[k];
+    if (branch_out) *branch_out = c.branch[k];
+    return IkResult::ok;
+  }
+  for (int k = 0; k < c.count; ++k) {
+    double ep, er;
+    if (!c.in_limits[k] && verify(kp, t, T_flange, c.q[k], ep, er)) return IkResult::out_of_limits;
+  }
+  return IkResult::unreachable;
 }
 
 }  // namespace kin

@@ -15,6 +15,8 @@ struct DhTrig {
 DhTrig make_trig(const KinParams& kp);
 Pose base_frame();
 void apply_dh(Pose& T, double theta, double d, double a, double ca, double sa);
+/// As apply_dh with c = cos(theta), s = sin(theta) given.
+void apply_dh_cs(Pose& T, double c, double s, double d, double a, double ca, double sa);
 Pose fk_flange(const KinParams& kp, const DhTrig& t, const Joints& q);
 void fk_frames(const KinParams& kp, const DhTrig& t, const Joints& q, std::array<Pose, 7>& frames);
 Pose jacobian(const KinParams& kp, const DhTrig& t, const Joints& q, const Pose& off, Mat6& J);
