@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 #include <ctime>
+#include <cstdio>
+#include <cstdlib>
 
 namespace wtp {
 
@@ -114,7 +116,10 @@ bool Box::init(const Config& cfg, const BoxPorts& ports, const BoxSinks& sinks, 
   adm_params_.damping_rot_nmsprad = cfg.virtual_tool.damping.rotational;
   adm_params_.frames = frames;
   adm_params_.max_tcp_speed_mps = cfg.safety.max_tcp_speed;
-  adm_params_.max_penetration_m = cfg.safety.max_penetration;
+  // The containment of the virtual tool holds at 90 % of the limit, so that
+  // the arm's tracking (inverse kinematics bounds) keeps the references sent
+  // within safety.max_penetration; the fault is above 102 %.
+  adm_params_.max_penetration_m = 0.9 * cfg.safety.max_penetration;
   max_pen_cfg_ = cfg.safety.max_penetration;
   if (cfg.tool.monitored_points.size() > size_t(control::kMaxMonitored))
     return fail("tool.monitored_points: at most 8 points");
@@ -331,6 +336,7 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
   b.q_cand_ = b.q_cmd_;
   b.dq_cand_.setZero();
 
+  bool reanchor = false;
   if (st == BoxState::guiding) {
     control::AdmittanceInputs in;
     in.force_w_n = b.wrench_out_.f_h_n;
@@ -372,18 +378,7 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
     b.ik_failed_ = b.ik_out_.status == kin::IkStatus::no_solution;
     b.joint_limit_ = b.ik_out_.status == kin::IkStatus::joint_limit;
     b.non_finite_ = b.non_finite_ || b.ik_out_.status == kin::IkStatus::non_finite;
-    if (b.ik_out_.err_p_m > 1e-5 || b.ik_out_.err_r_rad > 1e-4) {
-      // The arm could not follow the virtual tool (joint limit, speed bound
-      // near a singularity): the tool stays where the arm is, moving as it moves.
-      Mat6 J;
-      const Pose f = kin::jacobian_flange(b.ik_params_.kin, b.q_cand_, J);
-      const Vec6 tw = J * b.dq_cand_;
-      const Pose P = f * b.flange_T_P_;
-      b.adm_.r_P_m = P.p;
-      b.adm_.q_P = Quat(P.R).normalized();
-      b.adm_.w_P_radps = tw.tail<3>();
-      b.adm_.v_P_mps = point_velocity(tw.head<3>(), b.adm_.w_P_radps, P.p - f.p);
-    }
+    reanchor = b.ik_out_.err_p_m > 1e-5 || b.ik_out_.err_r_rad > 1e-4;
   } else {
     b.adm_.initialised = false;
     b.exact_active_ = false;
@@ -411,24 +406,48 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
     b.dq_cand_.setZero();
   }
   // Speeds and wall depths of the candidate references (what safety judges).
-  Mat6 J;
-  const Pose f = kin::jacobian_flange(b.ik_params_.kin, b.q_cand_, J);
-  const Vec6 tw = J * b.dq_cand_;
-  const Vec3 v = tw.head<3>(), w = tw.tail<3>();
-  double vmax = v.norm();
-  const Pose tcp = f * b.flange_T_tcp_;
-  const Vec3 p = f.p + f.R * b.flange_T_P_.p;
-  vmax = std::max(vmax, point_velocity(v, w, tcp.p - f.p).norm());
-  vmax = std::max(vmax, point_velocity(v, w, p - f.p).norm());
-  double depth = 0.0;
-  for (int k = 0; k < b.walls_.count; ++k) {
-    depth = std::max(depth, control::wall_depth(b.walls_.wall[k], tcp.p));
-    depth = std::max(depth, control::wall_depth(b.walls_.wall[k], f.p));
+  auto measure = [&b](const Joints& q, const Joints& dq, double& vmax, double& depth, Pose& f) {
+    Mat6 J;
+    f = kin::jacobian_flange(b.ik_params_.kin, q, J);
+    const Vec6 tw = J * dq;
+    const Vec3 v = tw.head<3>(), w = tw.tail<3>();
+    const Vec3 tcp = f.p + f.R * b.flange_T_tcp_.p;
+    const Vec3 p = f.p + f.R * b.flange_T_P_.p;
+    vmax = std::max({v.norm(), point_velocity(v, w, tcp - f.p).norm(), point_velocity(v, w, p - f.p).norm()});
+    depth = 0.0;
+    for (int k = 0; k < b.walls_.count; ++k)
+      depth = std::max({depth, control::wall_depth(b.walls_.wall[k], tcp), control::wall_depth(b.walls_.wall[k], f.p)});
+    for (int i = 0; i < b.monitored_count_; ++i) {
+      const Vec3 r = f.R * b.monitored_flange_[i];
+      vmax = std::max(vmax, point_velocity(v, w, r).norm());
+      for (int k = 0; k < b.walls_.count; ++k) depth = std::max(depth, control::wall_depth(b.walls_.wall[k], f.p + r));
+    }
+  };
+  double vmax = 0, depth = 0;
+  Pose f;
+  measure(b.q_cand_, b.dq_cand_, vmax, depth, f);
+  // Hard speed governor on the references themselves: whatever the arm's
+  // tracking of the virtual tool did (an IK catching up after a bound), the
+  // Cartesian speed of P, flange and TCP sent to the robot stays at the limit.
+  const double vlim = b.adm_params_.max_tcp_speed_mps;
+  if (vmax > vlim && vmax > 0) {
+    const double k = vlim / vmax * (1.0 - 1e-9);
+    b.dq_cand_ *= k;
+    b.q_cand_ = b.q_cmd_ + b.dq_cand_ * dt;
+    measure(b.q_cand_, b.dq_cand_, vmax, depth, f);
+    reanchor = reanchor || st == BoxState::guiding;
   }
-  for (int i = 0; i < b.monitored_count_; ++i) {
-    const Vec3 r = f.R * b.monitored_flange_[i];
-    vmax = std::max(vmax, point_velocity(v, w, r).norm());
-    for (int k = 0; k < b.walls_.count; ++k) depth = std::max(depth, control::wall_depth(b.walls_.wall[k], f.p + r));
+  if (reanchor) {
+    // The arm could not follow the virtual tool exactly (joint limit, speed
+    // bound near a singularity): the tool stays where the arm is, moving as it moves.
+    Mat6 J;
+    const Pose fl = kin::jacobian_flange(b.ik_params_.kin, b.q_cand_, J);
+    const Vec6 tw = J * b.dq_cand_;
+    const Pose P = fl * b.flange_T_P_;
+    b.adm_.r_P_m = P.p;
+    b.adm_.q_P = Quat(P.R).normalized();
+    b.adm_.w_P_radps = tw.tail<3>();
+    b.adm_.v_P_mps = point_velocity(tw.head<3>(), b.adm_.w_P_radps, P.p - fl.p);
   }
   b.cand_max_point_speed_ = vmax;
   b.cand_max_depth_ = depth;
