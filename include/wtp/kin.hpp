@@ -70,6 +70,19 @@ Pose jacobian(const KinParams& kp, const Joints& q_rad, const Pose& flange_T_fra
 /// Geometric Jacobian at the flange origin (as jacobian() with the identity offset).
 Pose jacobian_flange(const KinParams& kp, const Joints& q_rad, Mat6& J);
 
+/// Flange pose that puts the attached frame (flange_T_frame) at world pose T_frame.
+inline Pose flange_from_frame(const Pose& T_frame, const Pose& flange_T_frame) {
+  return T_frame * flange_T_frame.inverse();
+}
+
+/// The same rigid-body twist [v; w] (world frame) referred from point from_p to point to_p (m):
+/// v_to = v_from + w x (to_p - from_p), w unchanged.
+inline Vec6 twist_at(const Vec6& twist, const Vec3& from_p, const Vec3& to_p) {
+  Vec6 t = twist;
+  t.head<3>() += twist.tail<3>().cross(to_p - from_p);
+  return t;
+}
+
 /// Pose error [p_b - p_a; rotation vector of R_b R_a^T] (world frame): the twist that moves a to b in 1 s.
 Vec6 pose_error(const Pose& a, const Pose& b);
 
@@ -141,7 +154,8 @@ struct IkParams {
   double anchor_tol_rad = 0.02;
   /// The references stop this far inside each joint limit, rad (>= 0).
   double limit_margin_rad = deg_to_rad(0.5);
-  /// Fraction (0, 1] of ddq_max used for the braking bound in front of a limit.
+  /// Fraction (0, 1] of ddq_max used for the braking bound in front of a limit (capped at 8/9: above,
+  /// the last braking steps could need more than ddq_max).
   double brake_fraction = 0.8;
 };
 
@@ -149,7 +163,9 @@ struct IkParams {
 struct IkInputs {
   Joints q_prev_rad = Joints::Zero();     ///< previous joint reference, rad
   Joints dq_prev_radps = Joints::Zero();  ///< previous joint velocity reference, rad/s
-  Pose target;                            ///< flange target pose at the end of the step (has_target)
+  /// Flange target pose at the end of the step (has_target); R is re-orthonormalised, and one off
+  /// SO(3) by more than 1e-6 is refused as invalid (status non_finite).
+  Pose target;
   /// Flange twist [v (m/s) of the flange origin; w (rad/s)], world frame, at the target: the
   /// feed-forward. Leave it zero only for a target at rest (a moving target without it lags by
   /// about v^2 / (2 a)). With has_target false it is the command itself.
@@ -167,7 +183,7 @@ enum class IkStatus : uint8_t {
   limited = 1,      ///< a joint limit, speed or acceleration bound (or damping lag) shaped the step
   no_solution = 2,  ///< target outside the workspace (Fault::ik); q_ref is the best-effort damped step
   joint_limit = 3,  ///< q_prev outside the joint limits: no admissible motion; q_ref = q_prev, dq_ref = 0
-  non_finite = 4,   ///< an input was not finite (or the solve failed): q_ref held, dq_ref = 0
+  non_finite = 4,   ///< an input was not finite / not a rotation (or the solve failed): q_ref held, dq_ref = 0
 };
 
 /// State kept between steps.
@@ -189,8 +205,37 @@ struct IkOutputs {
   IkMode mode = IkMode::closed_form;     ///< closed_form: anchored on the closed form; dls otherwise
   IkStatus status = IkStatus::ok;        ///< see IkStatus
   uint8_t blocked_mask = 0;              ///< bit i: joint i+1 held back by its position limit
-  double speed_scale = 1.0;              ///< uniform factor applied for the speed/acceleration bounds, [0, 1]
+  /// Fraction of the wanted joint velocity kept by the speed / acceleration / position bounds, [0, 1]
+  /// (the uniform factor when the path was kept).
+  double speed_scale = 1.0;
 };
+
+/// How bound_into brought a joint velocity into its admissible intervals.
+enum class BoundStage : uint8_t {
+  inside = 0,         ///< already admissible: unchanged
+  path_scaled = 1,    ///< the path_mask joints scaled by one factor in [0, 1]: joint-space direction kept
+  change_scaled = 2,  ///< the change from dq_prev scaled by one factor in [0, 1): acceleration direction kept
+  per_joint = 3,      ///< each joint clamped into its own interval: direction lost
+};
+
+/// Admissible velocity of each joint (rad/s) for one step of dt_s from q_rad after dq_prev_radps:
+/// [lo_p, hi_p] is the position envelope (largest speed that still stops limit_margin inside the
+/// limit braking at brake_fraction * ddq_max, the fraction capped at 8/9; contains 0), and
+/// [lo, hi] the intersection of the envelope, [-dq_max, dq_max] and [dq_prev -+ ddq_max dt].
+/// Whenever dq_prev was itself admissible one step earlier (every ik_step reference is), that
+/// intersection is not empty. Otherwise lo = hi = the value of envelope-and-speed nearest the
+/// acceleration interval (priority: position > speed > acceleration).
+void joint_bounds(const IkParams& p, const Joints& q_rad, const Joints& dq_prev_radps, double dt_s,
+                  Joints& lo_p, Joints& hi_p, Joints& lo, Joints& hi);
+
+/// Moves dq (rad/s) into [lo, hi] (from joint_bounds) on every joint: (a) the joints of path_mask
+/// (bit i = joint i+1) scaled by the largest common factor in [0, 1] that fits, when the others are
+/// already inside; else (b) dq_prev + t (dq - dq_prev) with the largest t in [0, 1] that fits; else
+/// (c) each joint clamped. kept (optional) gets the fraction of the wanted dq that was kept, [0, 1].
+/// A governor that rescales ik_step's dq afterwards can pass its result through this to keep the
+/// acceleration bound.
+BoundStage bound_into(const Joints& dq_prev_radps, const Joints& lo, const Joints& hi, uint8_t path_mask,
+                      Joints& dq, double* kept = nullptr);
 
 /// Resets the state to a known joint reference.
 void ik_reset(IkState& st, const Joints& q_rad);
@@ -198,10 +243,15 @@ void ik_reset(IkState& st, const Joints& q_rad);
 /// One 500 Hz step: joint reference that moves the flange from FK(q_prev) to the target.
 /// Damped least squares on the pose error (damping grows as sigma_min falls), re-anchored on the
 /// nearest closed-form branch when well conditioned; the part of the step beyond the feed-forward
-/// (a lag) is caught up at most at the braking speed sqrt(2 a |lag|); then the limits: position
-/// (braking bound sqrt(2 a d) in front of each limit, blocked joints taken out of the solve, the
-/// others keep moving), speed (uniform scaling of dq), acceleration (uniform scaling when possible,
-/// per joint otherwise). Priority: position limits > speed > acceleration.
+/// (a lag) is caught up at most at the braking speed sqrt(2 a |lag|); then the limits (joint_bounds):
+/// a joint whose step would cross its position envelope (braking bound ~sqrt(2 a d) in front of the
+/// limit, planned with that joint's own deceleration) brakes alone and its direction leaves the
+/// solve, the free joints are re-solved for the same twist; then speed and acceleration together
+/// (bound_into: the free joints scaled by one factor, else the velocity change scaled, else per
+/// joint; the target is then lagged, status limited). Every reference keeps, on every joint,
+/// |dq_ref| <= dq_max, |dq_ref - dq_prev| <= ddq_max dt and q_ref within the limits, as long as
+/// dq_prev is ik_step's previous reference (or any admissible one); priority otherwise: position >
+/// speed > acceleration. A hold (non_finite, joint_limit) sets dq_ref = 0 outright.
 void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out);
 
 }  // namespace kin

@@ -33,6 +33,98 @@ double scale_to_speed(const Joints& dq_max, Joints& dq) {
   return s;
 }
 
+// Largest s in [0, 1] with lo_i <= s x_i <= hi_i for every joint i in mask; false when none.
+bool max_scale(const Joints& x, const Joints& lo, const Joints& hi, uint8_t mask, double& s_out) {
+  double s_lo = 0.0, s_hi = 1.0;
+  for (int i = 0; i < kJoints; ++i) {
+    if (!(mask & (1u << i))) continue;
+    if (std::fabs(x[i]) < 1e-300) {
+      if (lo[i] > 0.0 || hi[i] < 0.0) return false;  // this joint cannot be at 0
+      continue;
+    }
+    double a = lo[i] / x[i], b = hi[i] / x[i];
+    if (a > b) std::swap(a, b);
+    s_lo = std::fmax(s_lo, a);
+    s_hi = std::fmin(s_hi, b);
+  }
+  if (!(s_lo <= s_hi)) return false;
+  s_out = s_hi;
+  return true;
+}
+
+}  // namespace
+
+void joint_bounds(const IkParams& p, const Joints& q_rad, const Joints& dq_prev_radps, double dt_s,
+                  Joints& lo_p, Joints& hi_p, Joints& lo, Joints& hi) {
+  const KinParams& kp = p.kin;
+  // Above 8/9 of ddq_max the last braking steps (v <= d / dt) can need more than ddq_max.
+  const double bf = clampd(p.brake_fraction, 1e-3, 8.0 / 9.0);
+  for (int i = 0; i < kJoints; ++i) {
+    double qlo = kp.q_min_rad[i] + p.limit_margin_rad;
+    double qhi = kp.q_max_rad[i] - p.limit_margin_rad;
+    if (qlo > qhi) qlo = qhi = 0.5 * (kp.q_min_rad[i] + kp.q_max_rad[i]);
+    const double a_b = bf * kp.ddq_max_radps2[i];
+    hi_p[i] = brake_speed(qhi - q_rad[i], a_b, dt_s);
+    lo_p[i] = -brake_speed(q_rad[i] - qlo, a_b, dt_s);
+    // Position and speed intervals both contain 0: their intersection is never empty.
+    const double l = std::fmax(lo_p[i], -kp.dq_max_radps[i]);
+    const double h = std::fmin(hi_p[i], kp.dq_max_radps[i]);
+    const double da = kp.ddq_max_radps2[i] * dt_s;
+    const double la = dq_prev_radps[i] - da, ha = dq_prev_radps[i] + da;
+    if (ha < l) {
+      lo[i] = hi[i] = l;  // dq_prev far below what position / speed admit: their nearest value
+    } else if (la > h) {
+      lo[i] = hi[i] = h;  // dq_prev beyond (not one of ik_step's own references): position first
+    } else {
+      lo[i] = std::fmax(l, la);
+      hi[i] = std::fmin(h, ha);
+    }
+  }
+}
+
+BoundStage bound_into(const Joints& dq_prev_radps, const Joints& lo, const Joints& hi, uint8_t path_mask,
+                      Joints& dq, double* kept) {
+  if (kept) *kept = 1.0;
+  bool inside = true;
+  for (int i = 0; i < kJoints; ++i) inside = inside && dq[i] >= lo[i] && dq[i] <= hi[i];
+  if (inside) return BoundStage::inside;
+  const Joints dq_want = dq;
+  // (a) The joints of path_mask scaled by one factor (the others already inside keep their value).
+  double s = 1.0;
+  bool rest_inside = true;
+  for (int i = 0; i < kJoints; ++i)
+    if (!(path_mask & (1u << i))) rest_inside = rest_inside && dq[i] >= lo[i] && dq[i] <= hi[i];
+  BoundStage stage = BoundStage::per_joint;
+  if (rest_inside && max_scale(dq_want, lo, hi, path_mask, s)) {
+    for (int i = 0; i < kJoints; ++i)
+      if (path_mask & (1u << i)) dq[i] = s * dq_want[i];
+    stage = BoundStage::path_scaled;
+  } else {
+    // (b) The velocity change scaled by one factor: every joint moves from dq_prev towards the wanted
+    //     value in the same proportion (a stop decelerates along the current direction).
+    const Joints delta = dq_want - dq_prev_radps;
+    const Joints lo_d = lo - dq_prev_radps, hi_d = hi - dq_prev_radps;
+    double t = 0.0;
+    if (max_scale(delta, lo_d, hi_d, 0x3f, t)) {
+      dq = dq_prev_radps + t * delta;
+      stage = BoundStage::change_scaled;
+    }
+  }
+  // (c) Each joint into its interval (the result of (a) and (b) too: it absorbs rounding).
+  for (int i = 0; i < kJoints; ++i) dq[i] = clampd(dq[i], lo[i], hi[i]);
+  if (kept) {
+    if (stage == BoundStage::path_scaled) {
+      *kept = s;
+    } else {
+      const double n2 = dq_want.squaredNorm();
+      *kept = n2 > 1e-300 ? clampd(dq.dot(dq_want) / n2, 0.0, 1.0) : 1.0;
+    }
+  }
+  return stage;
+}
+
+namespace {
+
 void hold(const Joints& q, IkStatus s, IkState& st, IkOutputs& out) {
   out.q_ref_rad = q;
   out.dq_ref_radps.setZero();
@@ -82,7 +174,15 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
   Mat6 J;
   const Pose Tc = detail::jacobian(kp, trig, q, Pose::identity(), J);
   Pose Tt = in.target;
-  if (!in.has_target) {
+  if (in.has_target) {
+    // The closed form checks its residual to 1e-9: project a slightly drifted target rotation back
+    // onto SO(3); a matrix that is no rotation at all is an invalid input.
+    if ((Tt.R.transpose() * Tt.R - Mat3::Identity()).cwiseAbs().maxCoeff() > 1e-6 || Tt.R.determinant() < 0.0) {
+      hold(q, IkStatus::non_finite, st, out);
+      return;
+    }
+    Tt.R = Quat(Tt.R).normalized().toRotationMatrix();
+  } else {
     Tt.p = Tc.p + in.twist.head<3>() * dt;
     const Vec3 w_dt = in.twist.tail<3>() * dt;
     const double ang = w_dt.norm();
@@ -150,17 +250,15 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
   // 6. Speed: one factor for the whole vector, so the joint-space direction is kept.
   double s = scale_to_speed(kp.dq_max_radps, dq);
 
-  // 7. Position limits: admissible speed interval [lo_p, hi_p] from the braking bound.
-  Joints lo_p, hi_p;
-  for (int i = 0; i < kJoints; ++i) {
-    double lo = kp.q_min_rad[i] + p.limit_margin_rad;
-    double hi = kp.q_max_rad[i] - p.limit_margin_rad;
-    if (lo > hi) lo = hi = 0.5 * (kp.q_min_rad[i] + kp.q_max_rad[i]);
-    const double a_b = p.brake_fraction * kp.ddq_max_radps2[i];
-    hi_p[i] = brake_speed(hi - q[i], a_b, dt);
-    lo_p[i] = -brake_speed(q[i] - lo, a_b, dt);
-  }
-  // 8. Blocked joints are fixed at their bound and the others re-solved for the same twist.
+  // 7. Admissible velocity of each joint this step: position envelope [lo_p, hi_p] (braking
+  //    bound in front of each limit, planned with the joint's own deceleration), max speed,
+  //    acceleration dq_prev +- ddq_max dt; [lo, hi] is their intersection.
+  Joints lo_p, hi_p, lo, hi;
+  joint_bounds(p, q, in.dq_prev_radps, dt, lo_p, hi_p, lo, hi);
+
+  // 8. A joint whose step would cross its envelope is blocked: it brakes alone, on its own
+  //    envelope (taken into [lo, hi]), its direction leaves the solve and the free joints are
+  //    re-solved for the same flange twist, so they keep moving at their own pace.
   uint8_t fixed = 0;
   Joints dq_fix = Joints::Zero();
   const Vec6 v_step = J * dq;  // the flange twist the (speed-scaled) step makes
@@ -169,9 +267,9 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
     for (int i = 0; i < kJoints; ++i) {
       if (fixed & (1u << i)) continue;
       if (dq[i] > hi_p[i]) {
-        dq_fix[i] = hi_p[i];
+        dq_fix[i] = clampd(hi_p[i], lo[i], hi[i]);
       } else if (dq[i] < lo_p[i]) {
-        dq_fix[i] = lo_p[i];
+        dq_fix[i] = clampd(lo_p[i], lo[i], hi[i]);
       } else {
         continue;
       }
@@ -200,44 +298,18 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
     out.mode = IkMode::dls;  // the output comes from the reduced damped solve
   }
 
-  // The re-solved free joints may be over speed again: scale once more (the fixed ones shrink with
-  // them and stay within their interval, which contains 0).
-  if (fixed) s *= scale_to_speed(kp.dq_max_radps, dq);
-
-  // 9. Acceleration: the largest factor in [0, 1] keeping every joint within dq_prev +- a dt;
-  //    when none exists (a joint must brake harder than the path allows), clamp per joint.
-  double s_lo = 0.0, s_hi = 1.0;
-  Joints lo_a, hi_a;
-  for (int i = 0; i < kJoints; ++i) {
-    const double da = kp.ddq_max_radps2[i] * dt;
-    lo_a[i] = in.dq_prev_radps[i] - da;
-    hi_a[i] = in.dq_prev_radps[i] + da;
-    if (std::fabs(dq[i]) < 1e-300) {
-      if (lo_a[i] > 0.0 || hi_a[i] < 0.0) s_hi = -1.0;  // zero speed not reachable this step
-      continue;
-    }
-    double a = lo_a[i] / dq[i], b = hi_a[i] / dq[i];
-    if (a > b) std::swap(a, b);
-    s_lo = std::fmax(s_lo, a);
-    s_hi = std::fmin(s_hi, b);
-  }
-  double s_acc = 1.0;
-  if (s_lo <= s_hi) {
-    s_acc = s_hi;
-    dq *= s_acc;
-  } else {
-    for (int i = 0; i < kJoints; ++i) dq[i] = clampd(dq[i], lo_a[i], hi_a[i]);
+  // 9. Into [lo, hi] on every joint at once (speed, acceleration and position together): the free
+  //    joints scaled by one factor when that suffices (path kept), else the velocity change scaled
+  //    (a stop decelerates along the current direction), else per joint. A lag is left behind.
+  double kept = 1.0;
+  if (bound_into(in.dq_prev_radps, lo, hi, static_cast<uint8_t>(~fixed & 0x3f), dq, &kept) != BoundStage::inside)
     limited = true;
-  }
-  if (s < 1.0 || s_acc < 1.0) limited = true;
-  out.speed_scale = s * s_acc;
+  s *= kept;
+  if (s < 1.0) limited = true;
+  out.speed_scale = s;
 
-  // 10. Hard bounds, position first: never past a limit, never over the max speed.
-  for (int i = 0; i < kJoints; ++i) {
-    const double b = clampd(clampd(dq[i], lo_p[i], hi_p[i]), -kp.dq_max_radps[i], kp.dq_max_radps[i]);
-    if (b != dq[i]) limited = true;
-    dq[i] = b;
-  }
+  // 10. Position: the step ends inside [q_min, q_max] (the envelope keeps it inside the margin;
+  //     this only absorbs rounding).
   Joints q_ref = q + dq * dt;
   for (int i = 0; i < kJoints; ++i) q_ref[i] = clampd(q_ref[i], kp.q_min_rad[i], kp.q_max_rad[i]);
   dq = (q_ref - q) / dt;

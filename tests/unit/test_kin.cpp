@@ -318,3 +318,27 @@ TEST(KinIk, BranchCountAtGenericPose) {
   for (int k = 0; k < br.count; ++k) mask |= 1 << br.branch[k];
   EXPECT_EQ(mask, 0xFF);  // the 8 distinct branch codes
 }
+
+TEST(KinFk, FrameHelpers) {
+  const KinParams kp;
+  const Joints q = make_joints(0.2, 0.3, -1.1, 0.4, 0.7, -0.3);
+  const Pose off = make_pose(Vec3(0.01, 0.02, 0.25), Vec3(0.3, -0.1, 0.2));
+  const Pose Tf = fk_flange(kp, q);
+  const Pose Tp = fk(kp, q, off);
+  const Pose back = flange_from_frame(Tp, off);
+  EXPECT_LT((back.p - Tf.p).norm(), 1e-14);
+  EXPECT_LT((back.R - Tf.R).norm(), 1e-14);
+  // A pure rotation of 1 rad/s about world z seen at (1, 0, 0) from the origin: v = (0, 1, 0).
+  Vec6 tw;
+  tw << 0, 0, 0, 0, 0, 1;
+  const Vec6 t2 = twist_at(tw, Vec3::Zero(), Vec3(1, 0, 0));
+  EXPECT_NEAR(t2[0], 0.0, 1e-15);
+  EXPECT_NEAR(t2[1], 1.0, 1e-15);
+  EXPECT_NEAR(t2[5], 1.0, 1e-15);
+  // Consistent with the Jacobians at the two points.
+  Mat6 Jf, Jp;
+  jacobian_flange(kp, q, Jf);
+  jacobian(kp, q, off, Jp);
+  const Joints dq = make_joints(0.1, -0.2, 0.3, 0.4, -0.5, 0.6);
+  EXPECT_LT((twist_at(Jf * dq, Tf.p, Tp.p) - Jp * dq).norm(), 1e-12);
+}

@@ -313,6 +313,11 @@ TEST(KinStep, NonFiniteInputHoldsThePreviousReference) {
   in.dt_s = 0.0;
   ik_step(p, in, st, o);
   EXPECT_EQ(o.status, IkStatus::non_finite);
+  // A target rotation that is no rotation.
+  in = pose_input(q, Joints::Zero(), fk_flange(p.kin, q));
+  in.target.R *= 1.01;
+  ik_step(p, in, st, o);
+  EXPECT_EQ(o.status, IkStatus::non_finite);
   in = twist_input(q, Joints::Zero(), Vec6::Constant(std::nan("")));
   ik_step(p, in, st, o);
   EXPECT_EQ(o.status, IkStatus::non_finite);
@@ -421,4 +426,19 @@ TEST(KinStep, OrientationTargetIsReached) {
   }
   EXPECT_LT(rot_dist(fk_flange(kp, q).R, target.R), 1e-9);
   EXPECT_LT((fk_flange(kp, q).p - target.p).norm(), 1e-9);
+}
+
+TEST(KinStep, SlightlyDriftedTargetRotationIsAccepted) {
+  const IkParams p;
+  const Joints q = make_joints(0.1, 0.4, -1.3, 0.3, 0.9, 0.2);
+  const Joints qt = make_joints(0.101, 0.401, -1.301, 0.301, 0.901, 0.201);
+  Pose target = fk_flange(p.kin, qt);
+  target.R(0, 1) += 1e-8;  // an integrator's rounding drift, far above the 1e-9 IK check
+  IkState st;
+  ik_reset(st, q);
+  IkOutputs o;
+  ik_step(p, pose_input(q, Joints::Zero(), target), st, o);
+  EXPECT_NE(o.status, IkStatus::no_solution);
+  EXPECT_NE(o.status, IkStatus::non_finite);
+  EXPECT_EQ(o.mode, IkMode::closed_form);
 }
