@@ -4,7 +4,7 @@
 # Forces stay below D * 0.25 m/s so the speed limit stays out of the way and
 # the filters can be compared with the exact nonlinear model.
 duration: 24.0
-initial_joints: [0, 0, -1.5708, 0, 1.5708, 0]
+initial_joints: [0, 0.0622, -2.0853, 0, 0.9941, 0]   # flange at (0.80, 0, 0.70), pointing down: TCP 0.45 m high
 noise: {force: 0.05, torque: 0.002}
 drive_on_at: 0.0
 enabling:

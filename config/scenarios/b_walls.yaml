@@ -5,7 +5,7 @@
 # while sliding left, then along the left wall back, across to the
 # right wall and along it, and back to the start.
 duration: 22.0
-initial_joints: [0, 0, -1.5708, 0, 1.5708, 0]
+initial_joints: [0, 0.0622, -2.0853, 0, 0.9941, 0]   # flange at (0.80, 0, 0.70), pointing down: TCP 0.45 m high
 noise: {force: 0.05, torque: 0.002}
 enabling:
   - {t: 0.0, position: released}

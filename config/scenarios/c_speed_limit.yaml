@@ -3,7 +3,7 @@
 # 50 N s/m alone a 40 N push would reach 0.8 m/s; the safety friction and,
 # behind it, the speed governor keep P, flange and TCP at or below 0.25 m/s.
 duration: 16.0
-initial_joints: [0, 0, -1.5708, 0, 1.5708, 0]
+initial_joints: [0, 0.0622, -2.0853, 0, 0.9941, 0]   # flange at (0.80, 0, 0.70), pointing down: TCP 0.45 m high
 noise: {force: 0.05, torque: 0.002}
 enabling:
   - {t: 0.0, position: released}

@@ -1,7 +1,7 @@
 # Walk-through programming: teach three points (record_point), then release.
 # Run with --program-out; config/scenarios/d_play.yaml plays the program back.
 duration: 10.0
-initial_joints: [0, 0, -1.5708, 0, 1.5708, 0]
+initial_joints: [0, 0.0622, -2.0853, 0, 0.9941, 0]   # flange at (0.80, 0, 0.70), pointing down: TCP 0.45 m high
 noise: {force: 0.05, torque: 0.002}
 enabling:
   - {t: 0.0, position: released}

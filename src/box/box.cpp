@@ -1,5 +1,7 @@
 #include "wtp/box.hpp"
 
+#include "wtp/control_brake.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -29,7 +31,9 @@ static_assert(exec::table_ok(kBoxSlots), "box slot table");
 
 namespace {
 
-constexpr double kCycle_s = 0.002;
+/// Deceleration (m/s^2) the box plans with in front of the hard containment:
+/// well within what the Smart SiX's joint accelerations give at the flange.
+constexpr double kWallBrake_mps2 = 2.5;
 
 Vec3 point_velocity(const Vec3& v_origin, const Vec3& w, const Vec3& r_offset) { return v_origin + w.cross(r_offset); }
 
@@ -344,6 +348,14 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
     in.enable = true;
     in.walls = b.walls_;
     if (!b.adm_.initialised) control::admittance_reset_to(b.adm_params_, kin::fk_flange(b.ik_params_.kin, b.q_cmd_), b.adm_);
+    // Brake in front of the hard containment so the arm can stop in time.
+    Vec3 pts[2 + control::kMaxMonitored];
+    int np = 0;
+    pts[np++] = b.adm_params_.frames.tcp.p;
+    pts[np++] = control::flange_offset_P(b.adm_params_.frames);
+    for (int i = 0; i < b.monitored_count_; ++i) pts[np++] = b.adm_params_.monitored_P_m[i];
+    control::brake_into_walls(b.walls_, b.adm_params_.max_penetration_m, kWallBrake_mps2, dt, b.adm_.r_P_m,
+                              b.adm_.q_P.toRotationMatrix(), pts, np, b.adm_.v_P_mps, b.adm_.w_P_radps);
     control::admittance_step(b.adm_params_, in, b.adm_, b.adm_out_, dt);
     b.non_finite_ = b.adm_out_.non_finite;
     // Exact nonlinear model on the same operator and wall wrench (reference).
@@ -430,8 +442,9 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
   // tracking of the virtual tool did (an IK catching up after a bound), the
   // Cartesian speed of P, flange and TCP sent to the robot stays at the limit.
   const double vlim = b.adm_params_.max_tcp_speed_mps;
+  double k = 1.0;
   if (vmax > vlim && vmax > 0) {
-    const double k = vlim / vmax * (1.0 - 1e-9);
+    k = vlim / vmax * (1.0 - 1e-9);
     b.dq_cand_ *= k;
     b.q_cand_ = b.q_cmd_ + b.dq_cand_ * dt;
     measure(b.q_cand_, b.dq_cand_, vmax, depth, f);
@@ -439,15 +452,14 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
   }
   if (reanchor) {
     // The arm could not follow the virtual tool exactly (joint limit, speed
-    // bound near a singularity): the tool stays where the arm is, moving as it moves.
-    Mat6 J;
-    const Pose fl = kin::jacobian_flange(b.ik_params_.kin, b.q_cand_, J);
-    const Vec6 tw = J * b.dq_cand_;
-    const Pose P = fl * b.flange_T_P_;
+    // bound near a singularity, the governor above): the tool's pose becomes
+    // the arm's; its velocity stays its own (scaled like the references), so
+    // a position correction never turns into a lasting velocity.
+    const Pose P = f * b.flange_T_P_;
     b.adm_.r_P_m = P.p;
     b.adm_.q_P = Quat(P.R).normalized();
-    b.adm_.w_P_radps = tw.tail<3>();
-    b.adm_.v_P_mps = point_velocity(tw.head<3>(), b.adm_.w_P_radps, P.p - fl.p);
+    b.adm_.v_P_mps *= k;
+    b.adm_.w_P_radps *= k;
   }
   b.cand_max_point_speed_ = vmax;
   b.cand_max_depth_ = depth;
