@@ -50,7 +50,7 @@ class ScenarioC4gPort final : public C4gPort {
 class SimCell {
  public:
   /// Start-up of the simulated controller before t = 0 (CONTRACT section 3):
-  /// 9 sync + init + 2 sync packets at 2 ms, then two cycle packets, so that
+  /// 9 sync + init + 2 sync packets at 2 ms, then a few cycle packets, so that
   /// at t = 0 the link is up and the box is in drive_off.
   static constexpr int64_t kHandshakeNs = 14 * 2000000;
 

@@ -300,8 +300,10 @@ bool C4gSimController::on_reply(const uint8_t* buf, int len, double t_s) {
   const int32_t rseq = r.i32();
   if (!awaiting_ || got_reply_ || len != expect_len_ || rseq != expect_seq_) {
     // a reply to one of the previous packets (seq behind, same size): late, not wrong
-    const int32_t behind = ((expect_seq_ - 1) - (rseq - 1) + 2 * kSeqTop) % kSeqTop;
-    if (len == expect_len_ && rseq >= 1 && rseq <= kSeqTop && (behind > 0 || got_reply_) && behind < 1000)
+    // (seq outside 1..0x7FFF is never a late reply; checked first so the distance cannot overflow)
+    const bool seq_ok = rseq >= 1 && rseq <= kSeqTop;
+    const int32_t behind = seq_ok ? ((expect_seq_ - 1) - (rseq - 1) + 2 * kSeqTop) % kSeqTop : 0;
+    if (len == expect_len_ && seq_ok && (behind > 0 || got_reply_) && behind < 1000)
       ++st_.late_replies;
     else
       ++st_.bad_replies;
@@ -418,7 +420,8 @@ void C4gSimController::advance(double dt_s) {
 // ------------------------------------------------------------------ in-process port
 
 C4gSimPort::C4gSimPort(C4gSimController& sim, int64_t period_ns, int64_t first_ns)
-    : sim_(sim), period_ns_(period_ns > 0 ? period_ns : 2000000), next_send_ns_(first_ns), sim_time_ns_(first_ns) {}
+    : sim_(sim), period_ns_(period_ns > 0 ? period_ns : 2000000), next_send_ns_(first_ns), sim_time_ns_(first_ns),
+      last_rx_ns_(first_ns), now_ns_(first_ns), last_deliver_ns_(first_ns) {}
 
 int64_t C4gSimPort::next_packet_ns() const { return pending_ ? pending_at_ns_ : next_send_ns_; }
 
