@@ -232,8 +232,8 @@ void joint_bounds(const IkParams& p, const Joints& q_rad, const Joints& dq_prev_
 /// (bit i = joint i+1) scaled by the largest common factor in [0, 1] that fits, when the others are
 /// already inside; else (b) dq_prev + t (dq - dq_prev) with the largest t in [0, 1] that fits; else
 /// (c) each joint clamped. kept (optional) gets the fraction of the wanted dq that was kept, [0, 1].
-/// A governor that rescales ik_step's dq afterwards can pass its result through this to keep the
-/// acceleration bound.
+/// Inputs finite. A governor that rescales ik_step's dq afterwards can pass its result through this
+/// (with joint_bounds of the same q_prev, dq_prev) to keep the acceleration bound.
 BoundStage bound_into(const Joints& dq_prev_radps, const Joints& lo, const Joints& hi, uint8_t path_mask,
                       Joints& dq, double* kept = nullptr);
 

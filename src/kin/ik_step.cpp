@@ -1,8 +1,10 @@
 // Differential inverse kinematics step for the 500 Hz loop (see include/wtp/kin.hpp):
-// damped least squares with variable damping, closed-form re-anchoring, joint limits.
+// damped least squares with variable damping, closed-form re-anchoring, joint limits
+// (position envelope, speed and acceleration bounds held on every joint at once).
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <utility>
 
 #include "kin_internal.hpp"
 #include "wtp/kin.hpp"

@@ -228,6 +228,30 @@ void BM_ik_step_singular(benchmark::State& state) {
 }
 BENCHMARK(BM_ik_step_singular);
 
+void BM_ik_step_limit(benchmark::State& state) {
+  Fixture& F = fx();
+  // Braking in front of a limit (reduced solve, every bound active): J5 at 2.2 rad closing on
+  // +130 deg at 1.5 rad/s with J2, J3 moving, the twist pushing on.
+  const Joints q = make_joints(-0.2094, 0.686, -0.3648, 0.0005, 2.2, -0.209);
+  const Joints dq = make_joints(0.0, 0.79, 1.87, 0.0, 1.5, 0.0);
+  Mat6 J;
+  jacobian_flange(F.kp, q, J);
+  const Vec6 tw = J * Joints(make_joints(0.0, 0.79, 1.87, 0.0, 3.0, 0.0));
+  IkState st;
+  IkOutputs o;
+  run(state, [&](int) {
+    IkInputs in;
+    in.q_prev_rad = q;
+    in.dq_prev_radps = dq;
+    in.twist = tw;
+    in.has_target = false;
+    ik_step(F.ip, in, st, o);
+    benchmark::DoNotOptimize(o);
+  });
+  state.counters["blocked_mask"] = o.blocked_mask;
+}
+BENCHMARK(BM_ik_step_limit);
+
 void BM_ik_kdl(benchmark::State& state) {
   Fixture& F = fx();
   KDL::ChainFkSolverPos_recursive fk(F.chain);

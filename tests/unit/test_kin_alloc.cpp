@@ -85,6 +85,9 @@ TEST(KinAlloc, NoHeapInAnyCall) {
     in.target.p.x() = std::nan("");
     ik_step(p, in, st, o);
     sink += o.q_ref_rad[2];
+    Joints lo_p, hi_p, lo, hi, dq = tw * 10.0;
+    joint_bounds(p, q, Joints::Constant(0.5), in.dt_s, lo_p, hi_p, lo, hi);
+    sink += static_cast<int>(bound_into(Joints::Constant(0.5), lo, hi, 0x3f, dq)) + dq[3];
   }
   g_counting = false;
   EXPECT_EQ(g_allocs, 0);

@@ -16,12 +16,12 @@ namespace {
 constexpr double kDt = 0.002;
 
 // Invariants every step must keep: finite, within the joint limits, |dq| <= max speed,
-// dq consistent with the position step, |ddq| <= max acceleration (when checked).
+// dq consistent with the position step, |ddq| <= max acceleration.
 struct Checker {
   const KinParams& kp;
   double max_speed_ratio = 0.0;
   double max_acc_ratio = 0.0;
-  void check(const Joints& q_prev, const Joints& dq_prev, const IkOutputs& o, bool check_acc = true) {
+  void check(const Joints& q_prev, const Joints& dq_prev, const IkOutputs& o) {
     ASSERT_TRUE(all_finite(o.q_ref_rad));
     ASSERT_TRUE(all_finite(o.dq_ref_radps));
     for (int i = 0; i < 6; ++i) {
@@ -32,9 +32,7 @@ struct Checker {
       max_speed_ratio = std::max(max_speed_ratio, r);
       EXPECT_NEAR(o.q_ref_rad[i], q_prev[i] + o.dq_ref_radps[i] * kDt, 1e-12);
       const double a = std::fabs(o.dq_ref_radps[i] - dq_prev[i]) / (kp.ddq_max_radps2[i] * kDt);
-      if (check_acc) {
-        EXPECT_LE(a, 1.0 + 1e-9) << "joint " << i + 1;
-      }
+      EXPECT_LE(a, 1.0 + 1e-9) << "joint " << i + 1;
       max_acc_ratio = std::max(max_acc_ratio, a);
     }
   }
@@ -280,7 +278,7 @@ TEST(KinStep, PullingOutOfTheWorkspaceStaysBoundedAndReportsIk) {
     in.twist << 0.2, 0, 0, 0, 0, 0;
     IkOutputs o;
     ik_step(p, in, st, o);
-    chk.check(q, dq, o, false);
+    chk.check(q, dq, o);
     if (o.status == IkStatus::no_solution) saw_ik = true;
     q = o.q_ref_rad;
     dq = o.dq_ref_radps;
@@ -396,7 +394,7 @@ TEST(KinStep, RandomWalkKeepsInvariants) {
         for (int i = 0; i < 6; ++i) tw[i] = (i < 3 ? 0.5 : 1.0) * g(rng);
       IkOutputs o;
       ik_step(p, twist_input(q, dq, tw), st, o);
-      chk.check(q, dq, o, false);
+      chk.check(q, dq, o);
       ASSERT_NE(o.status, IkStatus::non_finite);
       ASSERT_NE(o.status, IkStatus::joint_limit);
       statuses[static_cast<int>(o.status)]++;
