@@ -102,7 +102,7 @@ tool:
   com: [0, 0, 0.05]        # 3 floats m (required): its centre of mass, in S
   grasp: {xyz: [0, 0, 0.10], rpy: [0, 0, 0]}   # P (grasp point) w.r.t. S: S_r_SP m, S_R_P rpy rad
   tcp:   {xyz: [0, 0, 0.15], rpy: [0, 0, 0]}   # TCP w.r.t. P: m, rpy rad
-  monitored_points: []     # list of at most 16 [x, y, z] m in P (optional, []): extra points of the
+  monitored_points: []     # list of at most 8 [x, y, z] m in P (optional, []): extra points of the
                            #   tool kept under safety.max_tcp_speed and inside the walls
 
 # The virtual tool the operator feels (admittance, eqs 2-9). Required.
@@ -125,7 +125,7 @@ virtual_tool:
     d_safe: 800.0          # float > d_max (> damping.translational without variable_damping) N s/m (b1)
     dv_safe: 0.01          # float (0, 10] m/s: width of the rise (b2 = 2 / dv_safe)
 
-# Virtual walls (optional list, at most 16). Each: name unique non-empty string; point [3] m (world)
+# Virtual walls (optional list, at most 8). Each: name unique non-empty string; point [3] m (world)
 # on the plane; normal [3] non-zero, pointing into the allowed region, normalised on load;
 # stiffness K > 0 N/m; damping D >= 0 N s/m; max_force > 0 N. The force acts on the TCP:
 # mu = max(0, (p_w - r_TCP) . n), f = min(K mu + D dmu/dt, max_force) n, never pulling.

@@ -228,7 +228,8 @@ struct WallConfig {
   double damping = 1000.0;           ///< D, N s/m, >= 0
   double max_force = 50.0;           ///< N, > 0
 };
-constexpr std::size_t kMaxWalls = 16;  ///< most walls accepted
+constexpr std::size_t kMaxWalls = 8;  ///< most walls accepted (the real-time wall set holds 8)
+constexpr std::size_t kMaxMonitoredPoints = 8;  ///< most extra monitored points per tool
 
 /// `safety:`
 struct SafetyConfig {

@@ -344,8 +344,9 @@ class Loader {
       std::string p = r.child("monitored_points");
       if (n->is_null()) {
         // empty list
-      } else if (!n->is_sequence() || n->items.size() > 16) {
-        d_.error(n->mark, p, "expected a sequence of at most 16 points [x, y, z]", n->describe());
+      } else if (!n->is_sequence() || n->items.size() > kMaxMonitoredPoints) {
+        d_.error(n->mark, p, "expected a sequence of at most " + std::to_string(kMaxMonitoredPoints) + " points [x, y, z]",
+                 n->describe());
       } else {
         std::vector<Vec3> pts;
         bool ok = true;
