@@ -119,7 +119,10 @@ bool Box::init(const Config& cfg, const BoxPorts& ports, const BoxSinks& sinks, 
   adm_params_.friction = control::make_friction(fs);
   adm_params_.damping_rot_nmsprad = cfg.virtual_tool.damping.rotational;
   adm_params_.frames = frames;
-  adm_params_.max_tcp_speed_mps = cfg.safety.max_tcp_speed;
+  // The virtual tool's own governor keeps 2 % below the hard limit, so the
+  // governor on the references (which must respect joint accelerations)
+  // rarely has to act.
+  adm_params_.max_tcp_speed_mps = 0.98 * cfg.safety.max_tcp_speed;
   // The containment of the virtual tool holds at 90 % of the limit, so that
   // the arm's tracking (inverse kinematics bounds) keeps the references sent
   // within safety.max_penetration; the fault is above 102 %.
@@ -441,11 +444,18 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
   // Hard speed governor on the references themselves: whatever the arm's
   // tracking of the virtual tool did (an IK catching up after a bound), the
   // Cartesian speed of P, flange and TCP sent to the robot stays at the limit.
-  const double vlim = b.adm_params_.max_tcp_speed_mps;
+  const double vlim = b.safety_params_.max_tcp_speed_mps;
   double k = 1.0;
   if (vmax > vlim && vmax > 0) {
     k = vlim / vmax * (1.0 - 1e-9);
-    b.dq_cand_ *= k;
+    Joints want = b.dq_cand_ * k;
+    // Keep every joint within its acceleration (and position envelope) while
+    // slowing down: the governed vector goes through the same joint bounds as
+    // the inverse kinematics' own output.
+    Joints lo_p, hi_p, lo, hi;
+    kin::joint_bounds(b.ik_params_, b.q_cmd_, b.dq_cmd_, dt, lo_p, hi_p, lo, hi);
+    kin::bound_into(b.dq_cmd_, lo, hi, 0x3f, want);
+    b.dq_cand_ = want;
     b.q_cand_ = b.q_cmd_ + b.dq_cand_ * dt;
     measure(b.q_cand_, b.dq_cand_, vmax, depth, f);
     reanchor = reanchor || st == BoxState::guiding;
