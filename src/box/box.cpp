@@ -13,8 +13,10 @@ namespace wtp {
 
 // Slot table: name, period (100 us minor frames), phase, budget (us).
 // Every 500 Hz slot runs in minor 0, right after the C4G packet arrived, so
-// the reply leaves inside the same minor frame. diag_tx runs at 50 Hz in the
-// middle of a major frame, away from the control slots.
+// the reply leaves inside the same minor frame. diag_tx runs in the middle of
+// the major frame, away from the control slots; its scheduler sends each
+// frame at its own period (heartbeat 100 ms, diagnostics 20-100 ms), so a
+// call sends one or two frames.
 constexpr exec::Slot<Box> kBoxSlots[kBoxSlotCount] = {
     {{"adc_sample", 1, 0, 5}, &Box::slot_adc_sample},
     {{"ft_filter", 1, 0, 4}, &Box::slot_ft_filter},
@@ -25,7 +27,7 @@ constexpr exec::Slot<Box> kBoxSlots[kBoxSlotCount] = {
     {{"safety", 20, 0, 8}, &Box::slot_safety},
     {{"c4g_send", 20, 0, 12}, &Box::slot_c4g_send},
     {{"record", 20, 0, 6}, &Box::slot_record},
-    {{"diag_tx", 200, 10, 20}, &Box::slot_diag_tx},
+    {{"diag_tx", 20, 10, 40}, &Box::slot_diag_tx},
 };
 static_assert(exec::table_ok(kBoxSlots), "box slot table");
 
@@ -491,7 +493,8 @@ void Box::slot_safety(Box& b, const exec::SlotTick& t) {
   in.pendant_lost = pr.lost;
   in.pendant_invalid = pr.invalid;
   const C4gLinkStatus& ls = b.link_.status();
-  in.c4g_link_ok = ls.phase == C4gPhase::cycle && !ls.link_lost && b.link_.has_actual();
+  // After our own exit request the controller leaving open mode is no fault.
+  in.c4g_link_ok = (ls.phase == C4gPhase::cycle && !ls.link_lost && b.link_.has_actual()) || b.shutdown_done_;
   in.c4g_drive_on = ls.drive_on;
   in.c4g_following_error = ls.following_error;
   in.sensor_faults = b.sensor_faults_;
