@@ -1,0 +1,278 @@
+// Shared helpers of the integration tests (see sim_rig.hpp).
+#include "sim_rig.hpp"
+
+#include <dirent.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+namespace wtp {
+namespace testsupport {
+
+bool load_config_file(const std::string& path, Config& cfg, std::string* err) {
+  Diagnostics d;
+  if (load_config(path, cfg, d)) return true;
+  if (err) *err = d.str();
+  return false;
+}
+
+bool load_config_text(const std::string& text, const std::string& name, Config& cfg, std::string* err) {
+  Diagnostics d;
+  if (load_config_string(text, name, cfg, d)) return true;
+  if (err) *err = d.str();
+  return false;
+}
+
+bool load_scenario_file(const std::string& path, Scenario& sc, std::string* err) {
+  Diagnostics d;
+  if (load_scenario(path, sc, d)) return true;
+  if (err) *err = d.str();
+  return false;
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return std::string();
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string drop_yaml_block(const std::string& text, const std::string& needle) {
+  std::istringstream in(text);
+  std::string line, out;
+  int skip_indent = -1;  // >= 0: dropping lines more indented than this
+  while (std::getline(in, line)) {
+    const size_t first = line.find_first_not_of(' ');
+    const int indent = first == std::string::npos ? -1 : int(first);
+    const bool blank_or_comment = first == std::string::npos || line[first] == '#';
+    if (skip_indent >= 0) {
+      if (blank_or_comment || indent > skip_indent) continue;
+      skip_indent = -1;
+    }
+    if (line.find(needle) != std::string::npos) {
+      skip_indent = indent;
+      continue;
+    }
+    out += line;
+    out += '\n';
+  }
+  return out;
+}
+
+// ------------------------------------------------------------ C4G arrivals
+
+int C4gArrivalLog::receive(uint8_t* buf, int cap, int64_t deadline_ns) {
+  const int n = in_.receive(buf, cap, deadline_ns);
+  if (n > 0) arrivals_.push_back(now_ns_);
+  return n;
+}
+
+// ------------------------------------------------------------ rig
+
+SimRig::SimRig() = default;
+SimRig::~SimRig() = default;
+
+bool SimRig::init(const Config& cfg, const Scenario& sc, uint64_t seed, const Program* prog, std::string* err,
+                  bool exact_reference) {
+  cfg_ = cfg;
+  sc_ = sc;
+  std::vector<std::string> errs;
+  if (!load_c4g_sim_config(cfg_.c4g.sim_path, c4g_, errs)) {
+    if (err) *err = cfg_.c4g.sim_path + ": simulated C4G configuration does not load";
+    return false;
+  }
+  if (!cell_.init(cfg_, c4g_, sc_, seed, err)) return false;
+  BoxPorts p = cell_.ports();
+  c4g_log_ = std::make_unique<C4gArrivalLog>(*p.c4g);
+  p.c4g = c4g_log_.get();
+  BoxSinks s;
+  s.record = &SimRig::on_record;
+  s.record_ctx = this;
+  s.program = &SimRig::on_program;
+  s.program_ctx = this;
+  box_ = std::make_unique<Box>();
+  BoxOptions bo;
+  bo.exact_reference = exact_reference;
+  if (!box_->init(cfg_, p, s, bo, err)) return false;
+  if (prog != nullptr && !box_->load_program(*prog, err)) return false;
+  box_->set_time_origin(0);
+  ex_ = std::make_unique<exec::Executive<Box, kBoxSlotCount>>(kBoxSlots, *box_, measure_);
+  if (!ex_->ok()) {
+    if (err) *err = "slot table invalid";
+    return false;
+  }
+  box_->attach_executive(ex_.get());
+  rec_.reserve(size_t(sc_.duration * 500.0) + 16);
+  return true;
+}
+
+bool SimRig::on_record(void* ctx, const CycleRecord& r) {
+  SimRig& s = *static_cast<SimRig*>(ctx);
+  s.rec_.push_back(r);
+  if (s.cb_ != nullptr && *s.cb_) (*s.cb_)(r);
+  return true;
+}
+
+bool SimRig::on_program(void* ctx, const ProgramEvent& e) {
+  static_cast<SimRig*>(ctx)->prog_ev_.push_back(e);
+  return true;
+}
+
+void SimRig::run(const std::function<void(const CycleRecord&)>& on_cycle) {
+  cb_ = &on_cycle;
+  const int64_t t_end = int64_t(std::llround(sc_.duration * 1e9));
+  for (int64_t t = cell_.start_ns(); t < t_end; t += exec::kMinorNs) {
+    cell_.advance_to(t, ex_.get());
+    c4g_log_->set_now(t);
+    ex_->run_minor(t);
+  }
+  cb_ = nullptr;
+}
+
+std::vector<RecordedPoint> SimRig::taught_points() const {
+  std::vector<RecordedPoint> v;
+  for (const ProgramEvent& e : prog_ev_)
+    if (e.kind == ProgramEvent::point) v.push_back(e.pt);
+  return v;
+}
+
+// ------------------------------------------------------------ kinematics
+
+ToolFramesT tool_frames(const Config& cfg) {
+  ToolFramesT t;
+  t.flange_T_P = cfg.robot.flange_to_sensor.pose() * cfg.tool.grasp.pose();
+  t.flange_T_tcp = t.flange_T_P * cfg.tool.tcp.pose();
+  return t;
+}
+
+RefKinematics ref_kinematics(const kin::KinParams& kp, const ToolFramesT& tf, const Joints& q, const Joints& dq) {
+  RefKinematics k;
+  Mat6 J;
+  const Pose f = kin::jacobian_flange(kp, q, J);
+  const Vec6 tw = J * dq;
+  const Vec3 v = tw.head<3>(), w = tw.tail<3>();
+  k.flange = f.p;
+  const Pose P = f * tf.flange_T_P;
+  const Pose T = f * tf.flange_T_tcp;
+  k.p = P.p;
+  k.tcp = T.p;
+  k.tcp_q = Quat(T.R);
+  k.v_flange = v.norm();
+  k.v_p = (v + w.cross(P.p - f.p)).norm();
+  k.v_tcp = (v + w.cross(T.p - f.p)).norm();
+  return k;
+}
+
+double wall_depth(const WallConfig& w, const Vec3& r) {
+  const Vec3 n = w.normal.normalized();
+  return std::max(0.0, (w.point - r).dot(n));
+}
+
+Joints rec_q(const CycleRecord& r) {
+  Joints q;
+  for (int i = 0; i < 6; ++i) q[i] = r.qref[i];
+  return q;
+}
+
+Joints rec_dq(const CycleRecord& r) {
+  Joints q;
+  for (int i = 0; i < 6; ++i) q[i] = r.dqref[i];
+  return q;
+}
+
+bool record_finite(const CycleRecord& r) {
+  auto fin = [](const double* a, int n) {
+    for (int i = 0; i < n; ++i)
+      if (!std::isfinite(a[i])) return false;
+    return true;
+  };
+  return std::isfinite(r.t) && fin(r.fh, 3) && fin(r.th, 3) && fin(r.fw, 3) && fin(r.p, 3) && fin(r.q, 4) &&
+         fin(r.v, 3) && fin(r.w, 3) && fin(r.tcp, 3) && std::isfinite(r.tcp_speed) && std::isfinite(r.flange_speed) &&
+         std::isfinite(r.damping) && std::isfinite(r.wall_mu) && fin(r.qref, 6) && fin(r.dqref, 6) &&
+         fin(r.qact, 6) && fin(r.tcp_v, 3) && std::isfinite(r.gov_scale) && fin(r.xp, 3) &&
+         std::isfinite(r.exact_err) && std::isfinite(r.exact_err_rot) && fin(r.volts, 6);
+}
+
+// ------------------------------------------------------------ processes, files
+
+std::string wtp_binary() {
+  const char* e = std::getenv("WTP_BIN");
+  return e != nullptr && e[0] != '\0' ? std::string(e) : std::string("build/wtp");
+}
+
+int run_process(const std::vector<std::string>& argv, std::string* out) {
+  int pfd[2];
+  if (::pipe(pfd) != 0) return -1;
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(pfd[0]);
+    ::close(pfd[1]);
+    return -1;
+  }
+  if (pid == 0) {
+    ::dup2(pfd[1], 1);
+    ::dup2(pfd[1], 2);
+    ::close(pfd[0]);
+    ::close(pfd[1]);
+    std::vector<char*> a;
+    for (const std::string& s : argv) a.push_back(const_cast<char*>(s.c_str()));
+    a.push_back(nullptr);
+    ::execv(a[0], a.data());
+    ::_exit(127);
+  }
+  ::close(pfd[1]);
+  std::string text;
+  char buf[4096];
+  for (;;) {
+    const ssize_t n = ::read(pfd[0], buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    text.append(buf, size_t(n));
+  }
+  ::close(pfd[0]);
+  int st = 0;
+  while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+  }
+  if (out) *out = text;
+  if (WIFEXITED(st)) return WEXITSTATUS(st);
+  if (WIFSIGNALED(st)) return 128 + WTERMSIG(st);
+  return -1;
+}
+
+std::string make_temp_dir(const std::string& tag) {
+  const char* base = std::getenv("TMPDIR");
+  std::string tmpl = std::string(base != nullptr && base[0] != '\0' ? base : "/tmp") + "/wtp_" + tag + "_XXXXXX";
+  std::vector<char> b(tmpl.begin(), tmpl.end());
+  b.push_back('\0');
+  if (::mkdtemp(b.data()) == nullptr) return std::string();
+  return std::string(b.data());
+}
+
+void remove_tree(const std::string& dir) {
+  if (dir.empty()) return;
+  DIR* d = ::opendir(dir.c_str());
+  if (d != nullptr) {
+    while (dirent* e = ::readdir(d)) {
+      const std::string n = e->d_name;
+      if (n == "." || n == "..") continue;
+      const std::string p = dir + "/" + n;
+      struct stat st;
+      if (::lstat(p.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) remove_tree(p);
+      else ::unlink(p.c_str());
+    }
+    ::closedir(d);
+  }
+  ::rmdir(dir.c_str());
+}
+
+}  // namespace testsupport
+}  // namespace wtp

@@ -1,0 +1,138 @@
+// Shared helpers of the closed-loop integration tests (tests/integration/):
+// the box, the simulated cell and the executive wired in-process on the
+// virtual clock exactly as `wtp sim` does (src/box/app.cpp cmd_sim), with
+// every CycleRecord and program event kept in memory, plus the reference
+// kinematics the tests compute on their own (forward kinematics and the
+// Jacobian of the joint references, wall depths). Test-only code: it may
+// allocate. No main() here (compiled into every test binary).
+#pragma once
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "wtp/box.hpp"
+#include "wtp/c4g_sim.hpp"
+#include "wtp/clock.hpp"
+#include "wtp/config.hpp"
+#include "wtp/exec.hpp"
+#include "wtp/kin.hpp"
+#include "wtp/program_file.hpp"
+#include "wtp/scenario.hpp"
+#include "wtp/sim_cell.hpp"
+
+namespace wtp {
+namespace testsupport {
+
+/// Loads a configuration file; false with err (all diagnostics) on a problem.
+bool load_config_file(const std::string& path, Config& cfg, std::string* err);
+/// Loads a configuration from text; `name` stands for its path (relative files resolve from its directory).
+bool load_config_text(const std::string& text, const std::string& name, Config& cfg, std::string* err);
+/// Loads a scenario file; false with err on a problem.
+bool load_scenario_file(const std::string& path, Scenario& sc, std::string* err);
+/// Whole file as a string ("" if it cannot be read).
+std::string read_text(const std::string& path);
+/// `text` with every line that contains `needle` removed, and with the block of
+/// more-indented lines under it (a YAML mapping key with its children).
+std::string drop_yaml_block(const std::string& text, const std::string& needle);
+
+/// C4G port proxy: records the executive time of every datagram the box got.
+class C4gArrivalLog final : public C4gPort {
+ public:
+  explicit C4gArrivalLog(C4gPort& inner) : in_(inner) {}
+  int receive(uint8_t* buf, int cap, int64_t deadline_ns) override;
+  bool send(const uint8_t* buf, int len) override { return in_.send(buf, len); }
+  uint64_t foreign_dropped() const override { return in_.foreign_dropped(); }
+  /// The executive time of the current minor frame (set by the rig).
+  void set_now(int64_t t_ns) { now_ns_ = t_ns; }
+  /// Executive times (ns) at which a datagram was handed to the box, in order.
+  const std::vector<int64_t>& arrivals_ns() const { return arrivals_; }
+
+ private:
+  C4gPort& in_;
+  int64_t now_ns_ = 0;
+  std::vector<int64_t> arrivals_;
+};
+
+/// The box against the simulated cell, in-process, on the virtual clock.
+class SimRig {
+ public:
+  SimRig();
+  ~SimRig();
+  SimRig(const SimRig&) = delete;
+  SimRig& operator=(const SimRig&) = delete;
+
+  /// Boot-time set-up as cmd_sim: cfg and sc are copied; prog (optional) is
+  /// loaded for playback; exact_reference as `wtp sim` (true). False with err.
+  bool init(const Config& cfg, const Scenario& sc, uint64_t seed, const Program* prog, std::string* err,
+            bool exact_reference = true);
+  /// Runs the whole scenario; on_cycle (optional) is called after every
+  /// control cycle's record (t >= 0) with that record.
+  void run(const std::function<void(const CycleRecord&)>& on_cycle = {});
+
+  const std::vector<CycleRecord>& records() const { return rec_; }
+  const std::vector<ProgramEvent>& program_events() const { return prog_ev_; }
+  /// Taught points (program events of kind point), in order.
+  std::vector<RecordedPoint> taught_points() const;
+  const Config& config() const { return cfg_; }
+  const Scenario& scenario() const { return sc_; }
+  Box& box() { return *box_; }
+  SimCell& cell() { return cell_; }
+  exec::ExecutiveCore& executive() { return *ex_; }
+  const C4gArrivalLog& c4g_arrivals() const { return *c4g_log_; }
+
+ private:
+  static bool on_record(void* ctx, const CycleRecord& r);
+  static bool on_program(void* ctx, const ProgramEvent& e);
+
+  Config cfg_;
+  C4gSimConfig c4g_;
+  Scenario sc_;
+  SimCell cell_;
+  std::unique_ptr<C4gArrivalLog> c4g_log_;
+  std::unique_ptr<Box> box_;
+  VirtualClock measure_{0};
+  std::unique_ptr<exec::Executive<Box, kBoxSlotCount>> ex_;
+  std::vector<CycleRecord> rec_;
+  std::vector<ProgramEvent> prog_ev_;
+  const std::function<void(const CycleRecord&)>* cb_ = nullptr;
+};
+
+/// Frames of the mounted tool w.r.t. the flange (config transforms).
+struct ToolFramesT {
+  Pose flange_T_P;    ///< grasp point P
+  Pose flange_T_tcp;  ///< TCP
+};
+ToolFramesT tool_frames(const Config& cfg);
+
+/// Positions and speeds of flange, P and TCP from joint references (FK and geometric Jacobian).
+struct RefKinematics {
+  Vec3 flange = Vec3::Zero(), p = Vec3::Zero(), tcp = Vec3::Zero();   ///< m, world
+  Quat tcp_q = Quat::Identity();                                    ///< TCP orientation
+  double v_flange = 0, v_p = 0, v_tcp = 0;                           ///< m/s
+};
+RefKinematics ref_kinematics(const kin::KinParams& kp, const ToolFramesT& tf, const Joints& q, const Joints& dq);
+
+/// Depth (m, >= 0) of point r behind a configured wall: max(0, (p_w - r) . n).
+double wall_depth(const WallConfig& w, const Vec3& r);
+
+/// Joint reference / velocity of a record as vectors.
+Joints rec_q(const CycleRecord& r);
+Joints rec_dq(const CycleRecord& r);
+/// True when every floating-point field of the record is finite.
+bool record_finite(const CycleRecord& r);
+
+/// Path of the firmware binary: $WTP_BIN or build/wtp.
+std::string wtp_binary();
+/// Runs argv (no shell), stdout+stderr captured into out; returns the exit
+/// status (128 + signal if killed, -1 if it could not start).
+int run_process(const std::vector<std::string>& argv, std::string* out);
+/// A fresh private directory under $TMPDIR (or /tmp), created; "" on failure.
+std::string make_temp_dir(const std::string& tag);
+/// Removes a directory tree made by make_temp_dir.
+void remove_tree(const std::string& dir);
+
+}  // namespace testsupport
+}  // namespace wtp
