@@ -1,0 +1,309 @@
+// Zero heap allocations on the real-time path. malloc/calloc/realloc/free,
+// the aligned allocators and every operator new/delete are interposed by this
+// binary (forwarding to glibc's __libc_* functions) and counted only while
+// the executive's thread has armed the counter, i.e. inside
+// ExecutiveCore::run_minor() (the executive and every slot of the box). The
+// simulated cell (advanced on the same thread between minor frames) and the
+// log/program drain threads are not the real-time path and are not counted.
+//
+// The box runs against the simulated cell on the virtual clock for 11 s of
+// executive time, armed after the first second, through every state: ready,
+// guiding, teaching (record_point, record_toggle start/stop), stopping,
+// fault (pendant_lost, pendant_invalid, sensor_saturated,
+// overrun, c4g_link; a stuck channel, which the configuration does not
+// monitor), reset, playback of a loaded program.
+//
+// Not for sanitizer builds (they interpose malloc themselves): the Makefile's
+// test-asan leaves test_zero_alloc out. WTP_ALLOC_ABORT=1 aborts at the first
+// counted allocation (run under gdb for the stack).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+#include <string>
+
+#include "../bench/box_rig.hpp"
+
+// ------------------------------------------------------------ interposition
+
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void __libc_free(void*);
+void* __libc_memalign(size_t, size_t);
+}
+
+namespace {
+
+thread_local bool t_armed = false;       // set by the executive's thread around run_minor
+std::atomic<uint64_t> g_allocs{0};      // counted allocations (malloc, calloc, realloc, new, aligned)
+std::atomic<uint64_t> g_frees{0};       // counted frees / deletes of non-null pointers
+std::atomic<uint64_t> g_bytes{0};       // bytes requested by the counted allocations
+std::atomic<size_t> g_first_size{0};    // size of the first counted allocation
+bool g_abort = false;
+
+inline void count_alloc(size_t n) {
+  if (!t_armed) return;
+  if (g_allocs.fetch_add(1, std::memory_order_relaxed) == 0) g_first_size.store(n);
+  g_bytes.fetch_add(n, std::memory_order_relaxed);
+  if (g_abort) std::abort();
+}
+inline void count_free(void* p) {
+  if (t_armed && p != nullptr) {
+    g_frees.fetch_add(1, std::memory_order_relaxed);
+    if (g_abort) std::abort();
+  }
+}
+
+void* aligned(size_t align, size_t n) {
+  if (align < sizeof(void*)) align = sizeof(void*);
+  return __libc_memalign(align, n);
+}
+
+}  // namespace
+
+extern "C" {
+void* malloc(size_t n) {
+  count_alloc(n);
+  return __libc_malloc(n);
+}
+void* calloc(size_t k, size_t n) {
+  count_alloc(k * n);
+  return __libc_calloc(k, n);
+}
+void* realloc(void* p, size_t n) {
+  count_alloc(n);
+  return __libc_realloc(p, n);
+}
+void free(void* p) {
+  count_free(p);
+  __libc_free(p);
+}
+void* memalign(size_t align, size_t n) {
+  count_alloc(n);
+  return __libc_memalign(align, n);
+}
+void* aligned_alloc(size_t align, size_t n) {
+  count_alloc(n);
+  return aligned(align, n);
+}
+int posix_memalign(void** out, size_t align, size_t n) {
+  count_alloc(n);
+  void* p = aligned(align, n);
+  if (p == nullptr) return 12;  // ENOMEM
+  *out = p;
+  return 0;
+}
+}
+
+void* operator new(size_t n) {
+  count_alloc(n);
+  void* p = __libc_malloc(n ? n : 1);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+void* operator new[](size_t n) { return operator new(n); }
+void* operator new(size_t n, const std::nothrow_t&) noexcept {
+  count_alloc(n);
+  return __libc_malloc(n ? n : 1);
+}
+void* operator new[](size_t n, const std::nothrow_t& t) noexcept { return operator new(n, t); }
+void* operator new(size_t n, std::align_val_t a) {
+  count_alloc(n);
+  void* p = aligned(size_t(a), n ? n : 1);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+void* operator new[](size_t n, std::align_val_t a) { return operator new(n, a); }
+void* operator new(size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+  count_alloc(n);
+  return aligned(size_t(a), n ? n : 1);
+}
+void* operator new[](size_t n, std::align_val_t a, const std::nothrow_t& t) noexcept { return operator new(n, a, t); }
+void operator delete(void* p) noexcept {
+  count_free(p);
+  __libc_free(p);
+}
+void operator delete[](void* p) noexcept { operator delete(p); }
+void operator delete(void* p, size_t) noexcept { operator delete(p); }
+void operator delete[](void* p, size_t) noexcept { operator delete(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { operator delete(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { operator delete(p); }
+void operator delete(void* p, std::align_val_t) noexcept { operator delete(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { operator delete(p); }
+void operator delete(void* p, size_t, std::align_val_t) noexcept { operator delete(p); }
+void operator delete[](void* p, size_t, std::align_val_t) noexcept { operator delete(p); }
+
+// ------------------------------------------------------------ the run
+
+using namespace wtp;
+using namespace wtp::rig;
+
+namespace {
+
+// Every state of the box in 11 s (t = executive time, s). Enabling device
+// and buttons as the operator would use them; faults as CONTRACT section 3.
+const char* kScenario = R"(
+duration: 11.0
+initial_joints: [0, 0, -1.5708, 0, 1.5708, 0]
+noise: {force: 0.05, torque: 0.002}
+drive_on_at: 0.0
+enabling:
+  - {t: 0.0, position: released}
+  - {t: 1.2, position: center}
+  - {t: 2.9, position: released}
+  - {t: 6.4, position: center}
+  - {t: 9.0, position: released}
+operator:
+  - {t: 0.0}
+  - {t: 1.3}
+  - {t: 1.5, force: [8, 0, 0], torque: [0, 0, 0.5]}
+  - {t: 2.0, force: [8, 0, 0], torque: [0, 0, 0.5]}
+  - {t: 2.2, force: [-6, 4, 3]}
+  - {t: 2.6, force: [-6, 4, 3]}
+  - {t: 2.8}
+pendant:
+  - {t: 1.6, button: record_point}
+  - {t: 1.8, button: record_toggle}
+  - {t: 2.4, button: record_toggle}
+  - {t: 2.7, button: record_point}
+  - {t: 3.6, button: reset}
+  - {t: 4.2, button: reset}
+  - {t: 4.8, button: reset}
+  - {t: 5.4, button: reset}
+  - {t: 6.0, button: reset}
+  - {t: 6.6, button: play}
+  - {t: 9.6, button: reset}
+  - {t: 10.4, button: reset}
+faults:
+  - {t: 3.1, kind: pendant_silence, duration: 0.2}
+  - {t: 3.9, kind: pendant_bad_crc, duration: 0.1}
+  - {t: 4.4, kind: sensor_stuck, duration: 0.2, channel: 2}
+  - {t: 5.0, kind: sensor_saturate, duration: 0.1, channel: 0}
+  - {t: 5.6, kind: slot_overrun, duration: 0.05, slot: admittance, extra_us: 60}
+  - {t: 9.2, kind: c4g_drop, duration: 0.1}
+)";
+
+// A program of three waypoints near the initial joints (playback).
+Program test_program() {
+  Program p;
+  p.created = "2026-01-01T00:00:00Z";
+  const double q[3][6] = {{0.15, 0.05, -1.5, 0.0, 1.5, 0.1},
+                          {0.1, -0.05, -1.62, 0.1, 1.6, -0.1},
+                          {0.0, 0.0, -1.5708, 0.0, 1.5708, 0.0}};
+  for (int k = 0; k < 3; ++k) {
+    ProgramPoint pt;
+    pt.t_s = 1.0 + k;
+    for (int i = 0; i < 6; ++i) pt.joints[i] = q[k][i];
+    p.points.push_back(pt);
+  }
+  return p;
+}
+
+struct Result {
+  uint64_t allocs = 0, frees = 0, bytes = 0, cell_allocs = 0;
+  size_t first_size = 0;
+  std::array<uint32_t, kBoxStateCount> armed_state_cycles{};
+  FaultMask faults_seen = 0;
+  uint32_t points = 0, path_samples = 0, fault_entries = 0;
+  uint64_t drained_points = 0, drained_path = 0, rows = 0;
+};
+
+Result run_all_states(bool exact_reference) {
+  Result res;
+  Scenario sc;
+  Diagnostics d;
+  EXPECT_TRUE(load_scenario_string(kScenario, "zero_alloc", sc, d));
+  const Program prog = test_program();
+  auto drains = std::make_unique<Drains>(DrainMode::block);
+  auto r = std::make_unique<Rig>();
+  RigOptions o;
+  o.exact_reference = exact_reference;
+  std::string err;
+  EXPECT_TRUE(r->init(sc, o, drains->sinks(), &prog, nullptr, &err)) << err;
+  if (!err.empty()) return res;
+
+  g_abort = std::getenv("WTP_ALLOC_ABORT") != nullptr;
+  r->run_until_s(1.0);  // start-up: boot, handshake, bias, first cycles
+  const BoxSummary before = r->box().summary();
+  g_allocs = 0;
+  g_frees = 0;
+  g_bytes = 0;
+  const int64_t end = int64_t(11.0 * 1e9);
+  while (r->t_ns() < end) {
+    r->advance();  // the simulated cell: not the real-time path, not counted
+    t_armed = true;
+    r->run_minor();
+    t_armed = false;
+  }
+  res.allocs = g_allocs.load();
+  res.frees = g_frees.load();
+  res.bytes = g_bytes.load();
+  res.first_size = g_first_size.load();
+  g_abort = false;
+  drains->stop();
+  const BoxSummary& s = r->box().summary();
+  for (int i = 0; i < kBoxStateCount; ++i)
+    res.armed_state_cycles[size_t(i)] = s.state_cycles[size_t(i)] - before.state_cycles[size_t(i)];
+  res.faults_seen = s.faults_seen & ~before.faults_seen;
+  res.points = s.points_taught - before.points_taught;
+  res.path_samples = s.path_samples - before.path_samples;
+  res.fault_entries = s.fault_entries - before.fault_entries;
+  res.drained_points = drains->points();
+  res.drained_path = drains->path_events();
+  res.rows = drains->rows();
+  return res;
+}
+
+void check(const Result& r) {
+  EXPECT_EQ(r.allocs, 0u) << r.bytes << " bytes; first allocation of " << r.first_size << " bytes";
+  EXPECT_EQ(r.frees, 0u);
+  // The run really went through every state while armed (2 ms cycles).
+  EXPECT_GT(r.armed_state_cycles[size_t(BoxState::ready)], 50u);
+  EXPECT_GT(r.armed_state_cycles[size_t(BoxState::guiding)], 250u);
+  EXPECT_GT(r.armed_state_cycles[size_t(BoxState::stopping)], 5u);
+  EXPECT_GT(r.armed_state_cycles[size_t(BoxState::fault)], 50u);
+  EXPECT_GT(r.armed_state_cycles[size_t(BoxState::playback)], 100u);
+  // Several fault kinds entered.
+  std::string seen;
+  for (int i = 1; i < kFaultCount; ++i)
+    if (r.faults_seen & (FaultMask(1) << i)) seen += std::string(" ") + to_string(Fault(i));
+  std::printf("faults entered while armed:%s; state cycles ready %u guiding %u stopping %u fault %u playback %u\n",
+              seen.c_str(), r.armed_state_cycles[size_t(BoxState::ready)],
+              r.armed_state_cycles[size_t(BoxState::guiding)], r.armed_state_cycles[size_t(BoxState::stopping)],
+              r.armed_state_cycles[size_t(BoxState::fault)], r.armed_state_cycles[size_t(BoxState::playback)]);
+  for (Fault f : {Fault::pendant_lost, Fault::sensor_saturated, Fault::overrun, Fault::c4g_link})
+    EXPECT_TRUE(r.faults_seen & fault_bit(f)) << to_string(f) << " never active";
+  EXPECT_GE(r.fault_entries, 5u);
+  // Teaching: two points and a recorded path reached the program drain.
+  EXPECT_EQ(r.points, 2u);
+  EXPECT_GT(r.path_samples, 10u);
+  EXPECT_EQ(r.drained_points, 2u);
+  EXPECT_GT(r.drained_path, 10u);
+  EXPECT_GE(r.rows, 5000u);  // one log row per cycle from t = 0
+}
+
+TEST(ZeroAlloc, InterposerCountsOnlyArmedThread) {
+  // The counter works: an allocation on the armed thread counts, one elsewhere does not.
+  g_allocs = 0;
+  t_armed = true;
+  void* p = std::malloc(24);
+  int* q = new int(3);
+  t_armed = false;
+  delete q;
+  std::free(p);
+  EXPECT_EQ(g_allocs.load(), 2u);
+  g_allocs = 0;
+  std::string s(100, 'x');  // not armed
+  EXPECT_EQ(g_allocs.load(), 0u);
+  EXPECT_EQ(s.size(), 100u);
+}
+
+TEST(ZeroAlloc, EveryStateAsDeployed) { check(run_all_states(false)); }
+
+TEST(ZeroAlloc, EveryStateWithSimExactModel) { check(run_all_states(true)); }
+
+}  // namespace
