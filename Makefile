@@ -88,9 +88,17 @@ run: deps
 	@$(MAKE) --no-print-directory -j$$(nproc) all
 	@bash scripts/run-experiments.sh $(BUILD)
 
+# Benchmarks (CONTRACT section 9): Google Benchmark binaries, `wtp sim` real-time
+# factor, callgrind instructions per major frame -> build/bench/results.json + a table.
 bench: deps
 	@$(MAKE) --no-print-directory -j$$(nproc) all $(BENCH_BIN)
 	@bash scripts/run-bench.sh $(BUILD)
+
+# Wake-up latency of the box on the sim board (SCHED_FIFO 80, CPU 1, 100 us) vs
+# cyclictest with the same settings, 5 interleaved rounds, 30 s each tool.
+rt-check: deps
+	@$(MAKE) --no-print-directory -j$$(nproc) $(BUILD)/exec_latency
+	@bash scripts/rt-check.sh $(BUILD) 30 80 1 5
 
 # The whole unit + integration suite under AddressSanitizer and UBSan
 # (the allocation-counting suite test_zero_alloc is left out: it interposes malloc).
