@@ -82,6 +82,9 @@ class SimCell {
   const Scenario* sc_ = nullptr;
   kin::KinParams kin_{};
   Pose flange_T_S_{};
+  Joints q_S_ = Joints::Zero();  // joints of the cached sensor orientation
+  Mat3 R_S_ = Mat3::Identity();
+  bool have_S_ = false;
   SimSensorPort sensor_;
   std::unique_ptr<C4gSimController> ctrl_;
   std::unique_ptr<C4gSimPort> sim_port_;

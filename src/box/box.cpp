@@ -20,12 +20,12 @@ namespace wtp {
 constexpr exec::Slot<Box> kBoxSlots[kBoxSlotCount] = {
     {{"adc_sample", 1, 0, 5}, &Box::slot_adc_sample},
     {{"ft_filter", 1, 0, 4}, &Box::slot_ft_filter},
-    {{"pendant_rx", 1, 0, 5}, &Box::slot_pendant_rx},
-    {{"c4g_receive", 20, 0, 12}, &Box::slot_c4g_receive},
+    {{"pendant_rx", 1, 0, 10}, &Box::slot_pendant_rx},
+    {{"c4g_receive", 20, 0, 15}, &Box::slot_c4g_receive},
     {{"wrench", 20, 0, 6}, &Box::slot_wrench},
-    {{"admittance", 20, 0, 30}, &Box::slot_admittance},
+    {{"admittance", 20, 0, 25}, &Box::slot_admittance},
     {{"safety", 20, 0, 8}, &Box::slot_safety},
-    {{"c4g_send", 20, 0, 12}, &Box::slot_c4g_send},
+    {{"c4g_send", 20, 0, 15}, &Box::slot_c4g_send},
     {{"record", 20, 0, 6}, &Box::slot_record},
     {{"diag_tx", 20, 10, 40}, &Box::slot_diag_tx},
 };

@@ -151,15 +151,21 @@ void SimCell::advance_to(int64_t t_ns, exec::ExecutiveCore* ex) {
   apply_faults(t, ex);
 
   // Sensor physics at the robot's actual pose.
+  // The controller's joints change at its 2 ms packets only: the sensor's
+  // orientation is recomputed when they do.
   const std::array<double, 6>& qa = ctrl_->q_rad();
   Joints q;
   for (int i = 0; i < 6; ++i) q[i] = qa[size_t(i)];
-  const Pose S = kin::fk(kin_, q, flange_T_S_);
+  if (!have_S_ || q != q_S_) {
+    R_S_ = kin::fk(kin_, q, flange_T_S_).R;
+    q_S_ = q;
+    have_S_ = true;
+  }
   const Vec6 w = t >= 0 ? operator_wrench_at(*sc_, t) : Vec6::Zero();
   SimSensorInputs in;
   in.f_h_world_n = w.head<3>();
   in.tau_h_world_nm = w.tail<3>();
-  in.R_S = S.R;
+  in.R_S = R_S_;
   sensor_.advance(t, in);
 
   // Enabling device / pendant: one frame every 10 ms.
