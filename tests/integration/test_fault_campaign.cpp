@@ -1,0 +1,110 @@
+// Fault campaign, default size (tests/support/fault_campaign.cpp): every
+// fault kind of CONTRACT section 3 in ready, guiding, stopping and playback,
+// at random seeded times, durations and parameters, with random operator
+// wrenches up to the sensor's range; every control cycle checked against the
+// safety invariants, every injected fault against its detectable onset.
+// build/fault_campaign --long runs the same for hours.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "../support/fault_campaign.hpp"
+#include "../support/sim_rig.hpp"
+#include "wtp/scenario.hpp"
+
+namespace wtp {
+namespace {
+
+TEST(FaultCampaign, NoInvariantViolatedAndEveryFaultSeenInTime) {
+  campaign::Options o;
+  o.seed = 20261212;
+  o.per_cell = 16;  // 512 scenarios: about 15 s on an idle core
+  o.log = stdout;
+  std::string err;
+  const campaign::Stats st = campaign::run(o, &err);
+  ASSERT_TRUE(err.empty()) << err;
+  campaign::print(st, stdout);
+  std::fflush(stdout);
+  EXPECT_EQ(st.violations, 0u);
+  EXPECT_EQ(st.scenarios, uint64_t(o.per_cell) * kFaultKindCount * campaign::kTargetCount);
+  EXPECT_GT(st.checks, st.cycles * 5) << "several invariants per cycle";
+  EXPECT_GT(st.faults_expected, st.scenarios / 2) << "most injected faults are long enough to be detectable";
+  // Every kind was injected while the box really was in each targeted state.
+  for (int k = 0; k < kFaultKindCount; ++k)
+    for (int t = 0; t < campaign::kTargetCount; ++t)
+      EXPECT_GT(st.hits[size_t(k)][size_t(t)], 0u)
+          << to_string(FaultKind(k)) << " never injected in " << campaign::to_string(campaign::Target(t));
+}
+
+TEST(FaultCampaign, GeneratedScenariosAreValidScenarioFiles) {
+  Config cfg;
+  std::string err;
+  ASSERT_TRUE(campaign::campaign_config("config/cell.yaml", cfg, &err)) << err;
+  for (int k = 0; k < kFaultKindCount; ++k)
+    for (int t = 0; t < campaign::kTargetCount; ++t) {
+      const campaign::Case c = campaign::make_case(cfg, FaultKind(k), campaign::Target(t), 77);
+      const std::string text = campaign::scenario_yaml(c.sc);
+      Scenario back;
+      Diagnostics d;
+      ASSERT_TRUE(load_scenario_string(text, "campaign.yaml", back, d)) << d.str() << text;
+      ASSERT_EQ(back.faults.size(), 1u);
+      EXPECT_EQ(back.faults[0].kind, FaultKind(k));
+      EXPECT_EQ(back.faults[0].t, c.sc.faults[0].t) << "written with 17 digits";
+      EXPECT_EQ(back.faults[0].duration, c.sc.faults[0].duration);
+      EXPECT_EQ(back.operator_keys.size(), c.sc.operator_keys.size());
+      EXPECT_EQ(back.duration, c.sc.duration);
+    }
+}
+
+// A sensor gap of more than sensor.missing_limit consecutive 10 kHz slots is
+// `sensor_read`, also when the stream comes back just before the 500 Hz
+// health check runs (found by the campaign: case sensor_disconnect/playback,
+// seed 14180927445348042144, 63 empty slots from t = 0.7817 s, not reported).
+TEST(FaultCampaign, SensorGapEndingJustBeforeAControlCycleIsReported) {
+  Config cfg;
+  std::string err;
+  ASSERT_TRUE(campaign::campaign_config("config/cell.yaml", cfg, &err)) << err;
+  ASSERT_EQ(cfg.sensor.missing_limit, 50);
+  Scenario sc;
+  sc.duration = 1.2;
+  sc.initial_joints << 0, 0.0622, -2.0853, 0, 0.9941, 0;
+  sc.noise.force = 0.05;
+  sc.noise.torque = 0.002;
+  sc.enabling.push_back({0.0, Enable::released});
+  FaultInjection f;
+  f.kind = FaultKind::sensor_disconnect;
+  f.t = 1.00005;        // first slot without a scan: 1.0001 s
+  f.duration = 0.0059;  // last one: 1.0059 s; 59 consecutive empty slots, the scan of 1.0060 s arrives
+  sc.faults.push_back(f);
+  testsupport::SimRig rig;
+  ASSERT_TRUE(rig.init(cfg, sc, 1, nullptr, &err)) << err;
+  rig.run();
+  double t_detect = -1;
+  for (const CycleRecord& r : rig.records())
+    if ((r.faults & fault_bit(Fault::sensor_read)) && t_detect < 0) t_detect = r.t;
+  // The 50th empty slot is at 1.0050 s: reported by the cycle after it at the latest.
+  EXPECT_GE(t_detect, 1.0) << "sensor_read never reported for a 5.9 ms gap (59 empty slots > missing_limit 50)";
+  EXPECT_LE(t_detect, 1.0050 + 0.002 + 1e-9);
+}
+
+// The hard containment (safety.max_penetration, TCP and flange) also holds when
+// a fault stops the robot while it brakes in front of a wall (found by the
+// campaign: sensor_stuck/guiding seed 10521620217666739811, the stopping ramp
+// after sensor_stuck at t = 2.378 s carries the flange 21.27 mm behind the
+// front wall; `build/fault_campaign --case sensor_stuck/guiding/10521620217666739811`).
+TEST(FaultCampaign, ContainmentHeldWhenAFaultStopStartsNearAWall) {
+  Config cfg;
+  std::string err;
+  ASSERT_TRUE(campaign::campaign_config("config/cell.yaml", cfg, &err)) << err;
+  const campaign::Case c =
+      campaign::make_case(cfg, FaultKind::sensor_stuck, campaign::Target::guiding, 10521620217666739811ull);
+  campaign::Stats st;
+  campaign::Options o;
+  campaign::run_case(cfg, c, st, o);
+  campaign::print(st, stdout);
+  EXPECT_LE(st.max_penetration_m, cfg.safety.max_penetration);
+  EXPECT_EQ(st.violations, 0u);
+}
+
+}  // namespace
+}  // namespace wtp

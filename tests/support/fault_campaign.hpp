@@ -1,0 +1,82 @@
+// Seeded fault campaign (issue 11): scenarios built in code, one injected
+// fault of every kind of CONTRACT section 3 in every state where it can
+// happen (ready, guiding, stopping, playback), at random times, durations and
+// parameters, with random operator wrenches up to the sensor's range. Every
+// control cycle is checked against the safety invariants, and each fault
+// against its detectable onset derived from the configuration (see
+// fault_campaign.cpp for the exact definitions). Shared by
+// tests/integration/test_fault_campaign.cpp (default size) and
+// build/fault_campaign (--long).
+#pragma once
+#include <array>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "wtp/config.hpp"
+#include "wtp/program_file.hpp"
+#include "wtp/scenario.hpp"
+#include "wtp/types.hpp"
+
+namespace wtp {
+namespace campaign {
+
+/// States a fault is injected in.
+enum class Target : uint8_t { ready = 0, guiding, stopping, playback };
+constexpr int kTargetCount = 4;
+const char* to_string(Target t);
+
+/// One generated case: the scenario, the program it plays (playback only) and what it targets.
+struct Case {
+  FaultKind kind = FaultKind::c4g_drop;
+  Target target = Target::ready;
+  uint64_t seed = 0;       ///< generator seed of this case (reproduces it)
+  Scenario sc;
+  Program prog;            ///< points for playback (empty otherwise)
+};
+
+/// Builds the case of (kind, target, seed) for configuration cfg.
+Case make_case(const Config& cfg, FaultKind kind, Target target, uint64_t seed);
+
+/// YAML text of a scenario (CONTRACT section 3), loadable by `wtp sim --scenario`.
+std::string scenario_yaml(const Scenario& sc);
+
+/// Campaign size and reporting.
+struct Options {
+  uint64_t seed = 1;          ///< campaign seed
+  int per_cell = 6;           ///< cases per (kind, target) per round
+  int rounds = 1;             ///< rounds (ignored when minutes > 0)
+  double minutes = 0.0;       ///< > 0: run rounds until this much wall time has passed
+  std::string config_path = "config/cell.yaml";  ///< base configuration (sensor.stuck.enabled is switched on)
+  std::string dump_dir;       ///< non-empty: write each violating case as scenario (+ program) YAML there
+  std::FILE* log = nullptr;   ///< progress and violations (nullptr: quiet)
+  int max_messages = 40;      ///< violation messages kept
+};
+
+/// Totals of a campaign.
+struct Stats {
+  uint64_t scenarios = 0, cycles = 0, checks = 0, violations = 0;
+  uint64_t faults_expected = 0, faults_detected_in_time = 0, faults_not_expected = 0;
+  /// cases whose box was in the targeted state at the injection time, per kind and target
+  std::array<std::array<uint32_t, kTargetCount>, kFaultKindCount> hits{};
+  std::array<std::array<uint32_t, kTargetCount>, kFaultKindCount> cases{};
+  std::array<uint32_t, kFaultCount> incidental{};  ///< other faults seen (allowed ones, e.g. ik), per fault
+  uint64_t moving_cycles = 0;                      ///< cycles with a joint reference in motion
+  double max_speed_mps = 0.0;                      ///< largest speed of P / flange / TCP seen
+  double max_penetration_m = 0.0;                  ///< deepest TCP / flange point behind a wall seen
+  std::vector<std::string> messages;               ///< the first violations, one line each
+  double wall_s = 0.0;
+};
+
+/// Loads the base configuration for the campaign (stuck detection on); false with err.
+bool campaign_config(const std::string& path, Config& cfg, std::string* err);
+/// Runs one case and adds its numbers to st. Returns its violations.
+uint64_t run_case(const Config& cfg, const Case& c, Stats& st, const Options& o);
+/// Runs the campaign.
+Stats run(const Options& o, std::string* err);
+/// Prints the summary table.
+void print(const Stats& st, std::FILE* f);
+
+}  // namespace campaign
+}  // namespace wtp
