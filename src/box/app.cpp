@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <fstream>
@@ -117,8 +118,10 @@ bool check_program_options(const AppOptions& o, Program& in, bool& have_in) {
 /// and rotation (wtp run): L.csv -> L.csv.1 -> ... L.csv.keep.
 class LogWriter {
  public:
-  bool open(const std::string& path, int64_t max_bytes, int keep, std::string* err) {
+  /// durable: fsync at close and rotation (wtp run); a simulated run's log is not.
+  bool open(const std::string& path, int64_t max_bytes, int keep, bool durable, std::string* err) {
     path_ = path;
+    durable_ = durable;
     max_bytes_ = max_bytes;
     keep_ = keep;
     return reopen(err);
@@ -139,7 +142,7 @@ class LogWriter {
   void close() {
     if (f_) {
       std::fflush(f_);
-      fsync(fileno(f_));
+      if (durable_) fsync(fileno(f_));
       std::fclose(f_);
       f_ = nullptr;
     }
@@ -173,6 +176,7 @@ class LogWriter {
   std::FILE* f_ = nullptr;
   int64_t max_bytes_ = 0, bytes_ = 0;
   int keep_ = 5;
+  bool durable_ = true;
   uint64_t rows_ = 0;
 };
 
@@ -258,7 +262,7 @@ struct Outputs {
     dp.mode = virtual_clock ? DrainMode::block : DrainMode::drop;
     if (!o.log.empty()) {
       log = std::make_unique<LogWriter>();
-      if (!log->open(o.log, rotate ? cfg.log.max_bytes : 0, cfg.log.keep, err)) return false;
+      if (!log->open(o.log, rotate ? cfg.log.max_bytes : 0, cfg.log.keep, !virtual_clock, err)) return false;
       LogWriter* lw = log.get();
       log_thread = std::make_unique<DrainThread<CycleRecord, 8192>>([lw](const CycleRecord& r) { lw->write(r); },
                                                                     [lw]() { lw->flush(); }, nullptr, dp);
@@ -562,6 +566,49 @@ int cmd_run(const AppOptions& o) {
   std::unique_ptr<UdpCanPort> ucan;
   std::unique_ptr<LiveSimSensor> live;
   static Box box;
+
+  // Major-frame pacing (WTP_EXEC_PACING=major; the emulated box: board/init
+  // exports it in wtp.mode=emu). An emulated CPU (qemu TCG) cannot wake a
+  // thread every 100 us (wake-up latency ~0.1-0.5 ms, stalls of tens of ms),
+  // so the default pacing skips most minor frames there, the 500 Hz ones with
+  // them. With major-frame pacing minor 0 still starts at the C4G packet (or
+  // on the clock when none comes) but minor frames 1..19 follow at once and
+  // none is skipped: every slot runs its 10000 / 500 times per major frame on
+  // the executive's time base (packet + m x 100 us), the 10 kHz slots
+  // catching up on the scans the DAQ's own 10 kHz scan clock has buffered.
+  // Every C4G packet gets a major frame of its own (OnePacketPerFrame): after
+  // a stall the box works through the queued packets, answering each (late),
+  // instead of answering the newest only. The real box keeps the default
+  // minor-frame pacing (WTP_EXEC_PACING unset or `minor`).
+  const char* pacing = std::getenv("WTP_EXEC_PACING");
+  const bool major_pacing = pacing != nullptr && std::strcmp(pacing, "major") == 0;
+  if (pacing != nullptr && !major_pacing && pacing[0] != '\0' && std::strcmp(pacing, "minor") != 0) {
+    std::fprintf(stderr, "wtp: WTP_EXEC_PACING: expected minor or major (got %s)\n", pacing);
+    return 2;
+  }
+  if (major_pacing && cfg.board.c4g != C4gBoard::udp) {
+    std::fprintf(stderr, "wtp: WTP_EXEC_PACING=major needs board c4g: udp (the C4G packet paces the frames)\n");
+    return 2;
+  }
+  /// At most one datagram per major frame reaches the box (major-frame pacing).
+  class OnePacketPerFrame final : public C4gPort {
+   public:
+    void attach(C4gPort* p) { p_ = p; }
+    void new_frame() { taken_ = false; }
+    int receive(uint8_t* buf, int cap, int64_t deadline_ns) override {
+      if (taken_) return 0;
+      const int n = p_->receive(buf, cap, deadline_ns);
+      if (n > 0) taken_ = true;
+      return n;
+    }
+    bool send(const uint8_t* buf, int len) override { return p_->send(buf, len); }
+    uint64_t foreign_dropped() const override { return p_->foreign_dropped(); }
+
+   private:
+    C4gPort* p_ = nullptr;
+    bool taken_ = false;
+  };
+  OnePacketPerFrame c4g_gate;
   if (cfg.board.sensor == SensorBoard::comedi) {
     comedi = std::make_unique<ComediSensorPort>();
     ComediParams cp;
@@ -590,6 +637,10 @@ int cmd_run(const AppOptions& o) {
     }
     std::printf("c4g: listening on %s:%d, peer %s\n", cfg.c4g.bind.c_str(), udp->local_port(), cfg.c4g.peer.c_str());
     ports.c4g = udp.get();
+    if (major_pacing) {
+      c4g_gate.attach(udp.get());
+      ports.c4g = &c4g_gate;
+    }
   }
   char cerr_buf[256] = {};
   if (cfg.board.can == CanBoard::socketcan) {
@@ -668,10 +719,61 @@ int cmd_run(const AppOptions& o) {
     // The C4G is the clock master: each major frame starts at its packet.
     auto source = [&](int64_t deadline, int64_t& arrival) { return box.wait_c4g(deadline, arrival); };
     exec::EventAlignedPacer pacer(clock, source);
+
+    // Major-frame pacing (see above). Minor 0 waits for the packet until half
+    // a frame after it is due, then runs on the clock (a missed packet). It is
+    // due one major frame after the previous frame's start, or after the
+    // previous packet was read when the box is behind (the controller's
+    // cadence, so a box that is behind never runs frames without packets).
+    // Time base: a packet read later than due (the box was late) starts its
+    // frame one major frame after the previous one, so a backlog worked
+    // through advances the box by 2 ms per packet, as the controller's clock
+    // did, and the box is back on real time when the backlog is gone.
+    class MajorFramePacer final : public exec::Pacer {
+     public:
+      MajorFramePacer(Clock& c, Box& b, OnePacketPerFrame& g) : clock_(c), box_(b), gate_(g) {}
+      int64_t start() override { return have_ ? frame0_ + exec::kMajorNs : clock_.now_ns(); }
+      exec::Wake wait_minor(uint64_t cycle, int64_t nominal_ns) override {
+        if (cycle % exec::kMinorsPerMajor != 0) {
+          t_ = std::max(nominal_ns, t_ + 1);
+          return exec::Wake{t_, clock_.now_ns(), false};
+        }
+        gate_.new_frame();
+        const int64_t expected = have_ ? frame0_ + exec::kMajorNs : clock_.now_ns();
+        const int64_t due = have_read_ ? std::max(expected, last_read_ + exec::kMajorNs) : expected;
+        int64_t arrival = 0;
+        const bool got = box_.wait_c4g(due + exec::kMajorNs / 2, arrival);
+        const int64_t now = clock_.now_ns();
+        int64_t sched = got ? std::min(arrival, expected) : expected;
+        if (have_ && sched < t_ + exec::kMinorNs) sched = t_ + exec::kMinorNs;  // never backwards
+        if (!got && now - sched > 100000000) sched = now;  // far behind without packets: resynchronise
+        if (got) {
+          have_read_ = true;
+          last_read_ = arrival;
+        }
+        have_ = true;
+        frame0_ = sched;
+        t_ = sched;
+        return exec::Wake{sched, now, got};
+      }
+      int64_t now_ns() override { return t_; }  // schedule time: run() never skips a minor frame
+
+     private:
+      Clock& clock_;
+      Box& box_;
+      OnePacketPerFrame& gate_;
+      bool have_ = false, have_read_ = false;
+      int64_t frame0_ = 0, t_ = 0, last_read_ = 0;
+    };
+    MajorFramePacer major_pacer(clock, box, c4g_gate);
+    exec::Pacer& pace = major_pacing ? static_cast<exec::Pacer&>(major_pacer) : static_cast<exec::Pacer&>(pacer);
+    std::printf("exec: %s\n", major_pacing ? "major-frame pacing (WTP_EXEC_PACING=major): minor frames 1..19 back to back"
+                                            : "minor-frame pacing: minor 0 at the C4G packet, 100 us minor frames");
+    std::fflush(stdout);
     box.set_time_origin(boot_ns);
     std::atomic<bool> inner_stop{false};
     for (;;) {
-      ex.run(pacer, inner_stop, 50);  // 0.1 s at a time, then housekeeping
+      ex.run(pace, inner_stop, 50);  // 0.1 s at a time, then housekeeping
       cycles += 50;
       const int64_t now = clock.now_ns();
       if (wd >= 0 && now - last_pet > 500000000) {
@@ -680,7 +782,7 @@ int cmd_run(const AppOptions& o) {
       }
       if ((stop.load() || now >= end_ns) && !box.shutdown_complete()) box.request_shutdown();
       if (box.shutdown_complete()) {
-        ex.run(pacer, inner_stop, 5);  // a few cycles to send the exit request
+        ex.run(pace, inner_stop, 5);  // a few cycles to send the exit request
         break;
       }
     }

@@ -1,6 +1,7 @@
 #include "wtp/runlog.hpp"
 
 #include <charconv>
+#include <cmath>
 #include <cstring>
 
 namespace wtp {
@@ -32,9 +33,43 @@ struct Out {
     std::memcpy(p, s, n);
     p += n;
   }
+  // Nine significant digits. Values in [1e-4, 1e9) are printed in fixed
+  // notation with integer arithmetic (several times faster than to_chars
+  // with a precision); others, and non-finite values, through to_chars.
   void num(double v) {
     ch(',');
     if (v == 0.0) { ch('0'); return; }  // also folds -0
+    const double a = std::fabs(v);
+    if (std::isfinite(v) && a >= 1e-4 && a < 1e9 && end - p > 32) {
+      static constexpr double kPow10[] = {1, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13};
+      static constexpr uint64_t kIPow10[] = {1ull, 10ull, 100ull, 1000ull, 10000ull, 100000ull, 1000000ull,
+                                             10000000ull, 100000000ull, 1000000000ull, 10000000000ull,
+                                             100000000000ull, 1000000000000ull, 10000000000000ull};
+      int int_digits = 1;  // digits before the point (a >= 1), or -(leading zeros after it) + 1
+      if (a >= 1.0) {
+        while (int_digits < 9 && a >= kPow10[int_digits]) ++int_digits;
+      } else {
+        static constexpr double kNeg[] = {0.1, 0.01, 0.001};
+        int_digits = 0;
+        while (int_digits > -3 && a < kNeg[-int_digits]) --int_digits;
+      }
+      const int dec = 9 - int_digits;  // 0..13
+      uint64_t scaled = uint64_t(std::llround(a * kPow10[dec]));
+      uint64_t ip = scaled / kIPow10[dec], fp = scaled % kIPow10[dec];
+      if (v < 0) *p++ = '-';
+      auto r = std::to_chars(p, end, ip);
+      p = r.ptr;
+      if (fp != 0) {
+        int d = dec;
+        while (fp % 10 == 0) { fp /= 10; --d; }  // strip trailing zeros
+        *p++ = '.';
+        char digits[16];
+        for (int i = d - 1; i >= 0; --i) { digits[i] = char('0' + fp % 10); fp /= 10; }
+        std::memcpy(p, digits, size_t(d));
+        p += d;
+      }
+      return;
+    }
     auto r = std::to_chars(p, end, v, std::chars_format::general, 9);
     if (r.ec != std::errc()) { ok = false; return; }
     p = r.ptr;

@@ -3,6 +3,7 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include <cmath>
 
 #include "wtp/runlog.hpp"
 
@@ -72,4 +73,26 @@ TEST(RunLog, TooSmallBufferGivesZero) {
   CycleRecord r;
   char buf[16];
   EXPECT_EQ(csv_row(r, buf, sizeof buf), 0u);
+}
+
+TEST(RunLog, NumbersKeepNineSignificantDigits) {
+  CycleRecord r;
+  const double vals[] = {0.7971, -1.5707963267948966, 123456789.4, 0.000123456789123, 0.05, 9.9999999996,
+                         1e-7, -2.5e12, 0.1, 1.0, 250.0, -0.0049};
+  const char* want[] = {"0.7971", "-1.57079633", "123456789", "0.000123456789", "0.05", "10",
+                        "1e-07", "-2.5e+12", "0.1", "1", "250", "-0.0049"};
+  char buf[4096];
+  auto h = split(csv_header());
+  size_t col = 0;
+  for (size_t i = 0; i < h.size(); ++i)
+    if (h[i] == "fh_x") col = i;
+  for (size_t k = 0; k < sizeof(vals) / sizeof(vals[0]); ++k) {
+    r.fh[0] = vals[k];
+    size_t n = csv_row(r, buf, sizeof buf);
+    ASSERT_GT(n, 0u);
+    auto v = split(std::string(buf, n - 1));
+    EXPECT_EQ(v[col], want[k]) << vals[k];
+    // And it reads back within 9 significant digits.
+    EXPECT_NEAR(std::stod(v[col]), vals[k], std::fabs(vals[k]) * 5e-9);
+  }
 }
