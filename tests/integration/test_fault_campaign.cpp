@@ -87,6 +87,39 @@ TEST(FaultCampaign, SensorGapEndingJustBeforeAControlCycleIsReported) {
   EXPECT_LE(t_detect, 1.0050 + 0.002 + 1e-9);
 }
 
+// exec.overrun_limit consecutive overruns of a 10 kHz slot are `overrun`, also
+// when the burst ends before the next 500 Hz safety cycle (found by the
+// campaign: slot_overrun/stopping seed 14301105395051247644, ft_filter 8 us
+// over its 4 us budget for 13 runs, not reported).
+TEST(FaultCampaign, OverrunBurstOfAFastSlotBetweenControlCyclesIsReported) {
+  Config cfg;
+  std::string err;
+  ASSERT_TRUE(campaign::campaign_config("config/cell.yaml", cfg, &err)) << err;
+  ASSERT_EQ(cfg.exec.overrun_limit, 3);
+  Scenario sc;
+  sc.duration = 1.2;
+  sc.initial_joints << 0, 0.0622, -2.0853, 0, 0.9941, 0;
+  sc.noise.force = 0.05;
+  sc.noise.torque = 0.002;
+  sc.enabling.push_back({0.0, Enable::released});
+  FaultInjection f;
+  f.kind = FaultKind::slot_overrun;
+  f.slot = "ft_filter";  // 10 kHz, budget 4 us
+  f.extra_us = 8;
+  f.t = 1.00015;         // runs 1.0002 .. 1.0016 s over budget (15 in a row), 1.0020 s within it again
+  f.duration = 0.0015;
+  sc.faults.push_back(f);
+  testsupport::SimRig rig;
+  ASSERT_TRUE(rig.init(cfg, sc, 1, nullptr, &err)) << err;
+  rig.run();
+  double t_detect = -1;
+  for (const CycleRecord& r : rig.records())
+    if ((r.faults & fault_bit(Fault::overrun)) && t_detect < 0) t_detect = r.t;
+  // The third consecutive overrun is the run at 1.0004 s: reported by the cycle after it at the latest.
+  EXPECT_GE(t_detect, 1.0) << "overrun never reported for 15 consecutive overruns (overrun_limit 3)";
+  EXPECT_LE(t_detect, 1.0004 + 0.002 + 1e-9);
+}
+
 // The hard containment (safety.max_penetration, TCP and flange) also holds when
 // a fault stops the robot while it brakes in front of a wall (found by the
 // campaign: sensor_stuck/guiding seed 10521620217666739811, the stopping ramp
