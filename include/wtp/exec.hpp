@@ -153,6 +153,7 @@ struct SlotStats {
   uint64_t overruns = 0;                   ///< runs longer than budget_us
   uint32_t consecutive_overruns = 0;       ///< overruns in a row up to the last run (0 after a run in budget)
   uint32_t max_consecutive_overruns = 0;   ///< largest consecutive_overruns seen
+  uint32_t peak_streak = 0;                ///< largest consecutive_overruns since take_peak_streak()
   uint64_t slips = 0;                      ///< due runs that never happened (minor frames skipped)
   /// Mean run time, ns (0 before the first run).
   double mean_ns() const { return runs ? static_cast<double>(total_ns) / static_cast<double>(runs) : 0.0; }
@@ -365,6 +366,10 @@ class ExecutiveCore {
 
   /// Index of the slot named `name`, or -1.
   int slot_index(const char* name) const;
+  /// Largest run of consecutive overruns of slot i since the previous call
+  /// (a burst of a 10 kHz slot between two 500 Hz reads is not lost), then
+  /// restarts from the current run. Executive thread only.
+  uint32_t take_peak_streak(size_t i);
   /// Number of slots.
   size_t size() const { return n_; }
   /// Spec of slot i (i < size()).

@@ -57,6 +57,8 @@ struct AdcFrameFlags {
   uint32_t read_errors = 0;    ///< slots whose read reported read_error
   uint32_t overflows = 0;      ///< slots whose read reported overflow
   int32_t empty_run = 0;       ///< consecutive slots without a scan, at the end of the frame
+  int32_t max_empty_run = 0;   ///< longest run of consecutive empty slots seen in the frame (a gap
+                               ///< that ended inside the frame counts too)
 };
 
 /// State of the adc_sample slot (zero-initialised = before the first scan).

@@ -103,6 +103,38 @@ bool parse_yaml_string(const std::string& text, const std::string& name, Node& r
 bool parse_yaml_file(const std::string& path, Node& root, Diagnostics& diag, std::string* bytes_out = nullptr,
                      bool* complete = nullptr);
 
+/// A parsed document as a loader sees it.
+struct ParsedDocument {
+  Node root;                     ///< the tree
+  std::string bytes;             ///< the raw text
+  std::string name;              ///< file name used in messages
+  std::size_t errors_before = 0; ///< diag.size() before parsing (new errors = diag.size() - this)
+  bool complete = false;         ///< the tree is whole (see parse_yaml_string)
+};
+
+/// Parses `source` (a file path when from_file, else the text itself, named
+/// `name`) and returns check(doc). Any exception becomes one error "internal
+/// error while loading the WHAT" at the document, so no loader throws.
+template <class Check>
+bool load_document(const std::string& source, const std::string& name, bool from_file, const char* what,
+                   Diagnostics& diag, Check&& check) {
+  try {
+    ParsedDocument doc;
+    doc.name = name;
+    doc.errors_before = diag.size();
+    if (from_file) {
+      parse_yaml_file(source, doc.root, diag, &doc.bytes, &doc.complete);
+    } else {
+      doc.bytes = source;
+      parse_yaml_string(source, name, doc.root, diag, &doc.complete);
+    }
+    return check(doc);
+  } catch (...) {
+    diag.error(Mark{0, 0}, "(document)", std::string("internal error while loading the ") + what, "an exception");
+    return false;
+  }
+}
+
 /// Reads a whole file into `out`; false with `err` (optional) on failure.
 bool read_file_bytes(const std::string& path, std::string& out, std::string* err = nullptr);
 

@@ -360,7 +360,8 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
     pts[np++] = control::flange_offset_P(b.adm_params_.frames);
     for (int i = 0; i < b.monitored_count_; ++i) pts[np++] = b.adm_params_.monitored_P_m[i];
     control::brake_into_walls(b.walls_, b.adm_params_.max_penetration_m, kWallBrake_mps2, dt, b.adm_.r_P_m,
-                              b.adm_.q_P.toRotationMatrix(), pts, np, b.adm_.v_P_mps, b.adm_.w_P_radps);
+                              b.adm_.q_P.toRotationMatrix(), pts, np, b.adm_.v_P_mps, b.adm_.w_P_radps,
+                              b.safety_params_.stop_time_s);
     control::admittance_step(b.adm_params_, in, b.adm_, b.adm_out_, dt);
     b.non_finite_ = b.adm_out_.non_finite;
     // Exact nonlinear model on the same operator and wall wrench (reference).
@@ -506,7 +507,9 @@ void Box::slot_safety(Box& b, const exec::SlotTick& t) {
   int streak = 0, slot = -1;
   if (b.exec_ != nullptr) {
     for (size_t i = 0; i < b.exec_->size(); ++i) {
-      const int s = int(b.exec_->stats(i).consecutive_overruns);
+      // The longest run since the previous cycle: a burst of a 10 kHz slot
+      // that ended before this read still counts.
+      const int s = int(b.exec_->take_peak_streak(i));
       if (s > streak) { streak = s; slot = int(i); }
     }
   }

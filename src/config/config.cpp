@@ -552,30 +552,15 @@ bool load_impl(const std::string& text, const std::string& name, Config& out, Di
 }  // namespace
 
 bool load_config_string(const std::string& text, const std::string& name, Config& out, Diagnostics& diag) {
-  try {
-    std::size_t before = diag.size();
-    Node root;
-    bool complete = false;
-    parse_yaml_string(text, name, root, diag, &complete);
-    return load_impl(text, name, out, diag, before, complete, root);
-  } catch (...) {
-    diag.error(Mark{0, 0}, "(document)", "internal error while loading the configuration", "an exception");
-    return false;
-  }
+  return load_document(text, name, false, "configuration", diag, [&](const ParsedDocument& d) {
+    return load_impl(d.bytes, d.name, out, diag, d.errors_before, d.complete, d.root);
+  });
 }
 
 bool load_config(const std::string& path, Config& out, Diagnostics& diag) {
-  try {
-    std::size_t before = diag.size();
-    Node root;
-    std::string bytes;
-    bool complete = false;
-    parse_yaml_file(path, root, diag, &bytes, &complete);
-    return load_impl(bytes, path, out, diag, before, complete, root);
-  } catch (...) {
-    diag.error(Mark{0, 0}, "(document)", "internal error while loading the configuration", "an exception");
-    return false;
-  }
+  return load_document(path, path, true, "configuration", diag, [&](const ParsedDocument& d) {
+    return load_impl(d.bytes, d.name, out, diag, d.errors_before, d.complete, d.root);
+  });
 }
 
 // ------------------------------------------------------------------ summary

@@ -157,29 +157,15 @@ std::string errno_text(const char* what, const std::string& path) {
 }  // namespace
 
 bool load_program_string(const std::string& text, const std::string& name, Program& out, Diagnostics& diag) {
-  try {
-    std::size_t before = diag.size();
-    Node root;
-    bool complete = false;
-    parse_yaml_string(text, name, root, diag, &complete);
-    return finish_load(name, out, diag, before, complete, root);
-  } catch (...) {
-    diag.error(Mark{0, 0}, "(document)", "internal error while loading the program", "an exception");
-    return false;
-  }
+  return load_document(text, name, false, "program", diag, [&](const ParsedDocument& d) {
+    return finish_load(d.name, out, diag, d.errors_before, d.complete, d.root);
+  });
 }
 
 bool load_program(const std::string& path, Program& out, Diagnostics& diag) {
-  try {
-    std::size_t before = diag.size();
-    Node root;
-    bool complete = false;
-    parse_yaml_file(path, root, diag, nullptr, &complete);
-    return finish_load(path, out, diag, before, complete, root);
-  } catch (...) {
-    diag.error(Mark{0, 0}, "(document)", "internal error while loading the program", "an exception");
-    return false;
-  }
+  return load_document(path, path, true, "program", diag, [&](const ParsedDocument& d) {
+    return finish_load(d.name, out, diag, d.errors_before, d.complete, d.root);
+  });
 }
 
 std::string serialize_program(const Program& p) {

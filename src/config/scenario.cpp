@@ -201,29 +201,15 @@ bool finish_load(const std::string& name, Scenario& out, Diagnostics& diag, std:
 }  // namespace
 
 bool load_scenario_string(const std::string& text, const std::string& name, Scenario& out, Diagnostics& diag) {
-  try {
-    std::size_t before = diag.size();
-    Node root;
-    bool complete = false;
-    parse_yaml_string(text, name, root, diag, &complete);
-    return finish_load(name, out, diag, before, complete, root);
-  } catch (...) {
-    diag.error(Mark{0, 0}, "(document)", "internal error while loading the scenario", "an exception");
-    return false;
-  }
+  return load_document(text, name, false, "scenario", diag, [&](const ParsedDocument& d) {
+    return finish_load(d.name, out, diag, d.errors_before, d.complete, d.root);
+  });
 }
 
 bool load_scenario(const std::string& path, Scenario& out, Diagnostics& diag) {
-  try {
-    std::size_t before = diag.size();
-    Node root;
-    bool complete = false;
-    parse_yaml_file(path, root, diag, nullptr, &complete);
-    return finish_load(path, out, diag, before, complete, root);
-  } catch (...) {
-    diag.error(Mark{0, 0}, "(document)", "internal error while loading the scenario", "an exception");
-    return false;
-  }
+  return load_document(path, path, true, "scenario", diag, [&](const ParsedDocument& d) {
+    return finish_load(d.name, out, diag, d.errors_before, d.complete, d.root);
+  });
 }
 
 Vec6 operator_wrench_at(const Scenario& s, double t) {

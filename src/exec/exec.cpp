@@ -227,6 +227,14 @@ int ExecutiveCore::slot_index(const char* name) const {
   return -1;
 }
 
+uint32_t ExecutiveCore::take_peak_streak(size_t i) {
+  if (i >= n_) return 0;
+  SlotStats& st = stats_[i];
+  const uint32_t peak = st.peak_streak > st.consecutive_overruns ? st.peak_streak : st.consecutive_overruns;
+  st.peak_streak = st.consecutive_overruns;
+  return peak;
+}
+
 bool ExecutiveCore::set_budget_us(size_t i, uint32_t budget_us) {
   if (i >= n_ || budget_us == 0) return false;
   specs_[i].budget_us = budget_us;
@@ -301,6 +309,7 @@ void ExecutiveCore::run_minor(int64_t t_ns) {
       ++st.overruns;
       ++st.consecutive_overruns;
       if (st.consecutive_overruns > st.max_consecutive_overruns) st.max_consecutive_overruns = st.consecutive_overruns;
+      if (st.consecutive_overruns > st.peak_streak) st.peak_streak = st.consecutive_overruns;
     } else {
       st.consecutive_overruns = 0;
     }

@@ -47,6 +47,7 @@ void adc_slot_step(const RawScan* scans, int n, SensorStatus status, const AdcFo
   if (n == 0) {
     // Nothing available: hold the last value, count the gap.
     if (s.empty_run < kRunCap) ++s.empty_run;
+    if (s.empty_run > s.frame.max_empty_run) s.frame.max_empty_run = s.empty_run;
     ++s.frame.empty_slots;
     ++s.total_empty_slots;
   } else {
@@ -95,6 +96,8 @@ AdcFrameFlags adc_take_frame(AdcState& s) {
   f.stuck_mask = s.stuck_mask;
   s.frame = AdcFrameFlags{};
   s.frame.empty_run = s.empty_run;
+  // max_empty_run restarts at 0: an open gap keeps counting in empty_run and
+  // shows again as soon as it grows in the next frame.
   s.frame.stuck_mask = s.stuck_mask;
   return f;
 }

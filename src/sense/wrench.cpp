@@ -138,7 +138,7 @@ FaultMask sensor_health(const HealthInputs& in, const HealthParams& p) {
   if (in.adc.rail_mask) m |= fault_bit(Fault::sensor_saturated);
   if (in.adc.stuck_mask) m |= fault_bit(Fault::sensor_stuck);
   const int lim = p.missing_limit < 1 ? 1 : p.missing_limit;
-  if (in.adc.read_errors || in.adc.overflows || in.adc.empty_run >= lim) m |= fault_bit(Fault::sensor_read);
+  if (in.adc.read_errors || in.adc.overflows || (in.adc.empty_run >= lim || in.adc.max_empty_run >= lim)) m |= fault_bit(Fault::sensor_read);
   return m;
 }
 

@@ -22,6 +22,10 @@ TEST(Brake, SpeedLimitIsTheStoppingSpeed) {
   // Close to the limit the step bound wins: 10 um of room in 2 ms -> 5 mm/s.
   EXPECT_NEAR(brake_speed_limit(0.01799, 0.018, 2.0, 0.002), 0.005, 1e-9);
   EXPECT_DOUBLE_EQ(brake_speed_limit(0.018, 0.018, 2.0, 0.002), 0.0);
+  // A stopping ramp of 0.1 s covers v T / 2: with 2 mm of room at most 0.04 m/s.
+  EXPECT_NEAR(brake_speed_limit(0.016, 0.018, 2.0, 0.002, 0.1), 0.04, 1e-12);
+  // Far from the limit the deceleration bound is the tighter one: 10 mm -> 0.2 m/s (ramp: 0.2 too).
+  EXPECT_NEAR(brake_speed_limit(0.008, 0.018, 2.0, 0.002, 0.05), 0.2, 1e-12);
   EXPECT_DOUBLE_EQ(brake_speed_limit(0.030, 0.018, 2.0, 0.002), 0.0);
 }
 
@@ -74,4 +78,15 @@ TEST(Brake, StopsAtTheLimitWhenIntegrated) {
   EXPECT_NEAR(wall_depth(ws.wall[0], r), 0.018, 1e-4);
   // The square-root profile in 2 ms steps: at worst twice the nominal deceleration (last step).
   EXPECT_LT(worst_a, 2.0 * 2.0 + 1e-9);
+}
+
+TEST(Brake, AStopRampFromAnyAllowedSpeedEndsBeforeTheLimit) {
+  // The supervisor's ramp decelerates uniformly to rest in T: distance v T / 2.
+  const double T = 0.1, limit = 0.018;
+  for (double depth = -0.01; depth < limit; depth += 0.0005) {
+    const double v = brake_speed_limit(std::max(depth, 0.0), limit, 2.5, 0.002, T) + (depth < 0 ? -depth / 0.002 : 0);
+    if (depth >= 0) {
+      EXPECT_LE(depth + v * T / 2, limit + 1e-12) << depth;
+    }
+  }
 }
