@@ -3,6 +3,7 @@
 // real-time path is the executive running the box's slots.
 #include "wtp/app.hpp"
 
+#include <dirent.h>
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -189,6 +190,7 @@ class ProgramWriter {
  public:
   void init(const std::string& path, const Program* base) {
     path_ = path;
+    remove_stale_temporaries();
     if (base) prog_ = *base;
     prog_.robot = "comau_smart_six";
     prog_.created = utc_now();
@@ -223,6 +225,20 @@ class ProgramWriter {
   }
   void finish() {
     if (!path_.empty() && (dirty_ || writes_ == 0)) write();
+  }
+  /// Temporary files of an earlier run killed while writing (".NAME.tmp.*"
+  /// beside the program; never mistaken for it) are removed at start.
+  void remove_stale_temporaries() {
+    if (path_.empty()) return;
+    const size_t slash = path_.rfind('/');
+    const std::string dir = slash == std::string::npos ? "." : path_.substr(0, slash);
+    const std::string prefix = "." + (slash == std::string::npos ? path_ : path_.substr(slash + 1)) + ".tmp.";
+    DIR* d = ::opendir(dir.empty() ? "/" : dir.c_str());
+    if (!d) return;
+    while (dirent* e = ::readdir(d)) {
+      if (std::strncmp(e->d_name, prefix.c_str(), prefix.size()) == 0) ::unlinkat(dirfd(d), e->d_name, 0);
+    }
+    ::closedir(d);
   }
   size_t points() const { return prog_.points.size(); }
   size_t path_samples() const { return prog_.path.size(); }
@@ -573,9 +589,9 @@ int cmd_run(const AppOptions& o) {
   // so the default pacing skips most minor frames there, the 500 Hz ones with
   // them. With major-frame pacing minor 0 still starts at the C4G packet (or
   // on the clock when none comes) but minor frames 1..19 follow at once and
-  // none is skipped: every slot runs its 10000 / 500 times per major frame on
-  // the executive's time base (packet + m x 100 us), the 10 kHz slots
-  // catching up on the scans the DAQ's own 10 kHz scan clock has buffered.
+  // none is skipped: every slot runs its 10000 / 500 times per major frame,
+  // the 10 kHz slots catching up on the scans the DAQ's own 10 kHz scan
+  // clock has buffered.
   // Every C4G packet gets a major frame of its own (OnePacketPerFrame): after
   // a stall the box works through the queued packets, answering each (late),
   // instead of answering the newest only. The real box keeps the default
@@ -724,19 +740,19 @@ int cmd_run(const AppOptions& o) {
     // a frame after it is due, then runs on the clock (a missed packet). It is
     // due one major frame after the previous frame's start, or after the
     // previous packet was read when the box is behind (the controller's
-    // cadence, so a box that is behind never runs frames without packets).
-    // Time base: a packet read later than due (the box was late) starts its
-    // frame one major frame after the previous one, so a backlog worked
-    // through advances the box by 2 ms per packet, as the controller's clock
-    // did, and the box is back on real time when the backlog is gone.
+    // cadence: a box that is behind does not run frames without packets).
+    // Time base: real time. Minor 0 starts when its packet was read (as with
+    // the event-aligned pacer, so the link's cycle timer sees one clock),
+    // minor frames 1..19 when they actually run, never less than 1 ns apart.
     class MajorFramePacer final : public exec::Pacer {
      public:
       MajorFramePacer(Clock& c, Box& b, OnePacketPerFrame& g) : clock_(c), box_(b), gate_(g) {}
-      int64_t start() override { return have_ ? frame0_ + exec::kMajorNs : clock_.now_ns(); }
-      exec::Wake wait_minor(uint64_t cycle, int64_t nominal_ns) override {
+      int64_t start() override { return std::max(clock_.now_ns(), t_ + 1); }
+      exec::Wake wait_minor(uint64_t cycle, int64_t) override {
         if (cycle % exec::kMinorsPerMajor != 0) {
-          t_ = std::max(nominal_ns, t_ + 1);
-          return exec::Wake{t_, clock_.now_ns(), false};
+          const int64_t now = clock_.now_ns();
+          t_ = std::max(now, t_ + 1);
+          return exec::Wake{t_, now, false};
         }
         gate_.new_frame();
         const int64_t expected = have_ ? frame0_ + exec::kMajorNs : clock_.now_ns();
@@ -744,9 +760,9 @@ int cmd_run(const AppOptions& o) {
         int64_t arrival = 0;
         const bool got = box_.wait_c4g(due + exec::kMajorNs / 2, arrival);
         const int64_t now = clock_.now_ns();
-        int64_t sched = got ? std::min(arrival, expected) : expected;
-        if (have_ && sched < t_ + exec::kMinorNs) sched = t_ + exec::kMinorNs;  // never backwards
+        int64_t sched = got ? arrival : expected;
         if (!got && now - sched > 100000000) sched = now;  // far behind without packets: resynchronise
+        sched = std::max(sched, t_ + 1);                    // never backwards
         if (got) {
           have_read_ = true;
           last_read_ = arrival;
