@@ -22,9 +22,21 @@ constexpr int kMaxDepth = 64;                              // nesting limit (hos
 constexpr std::size_t kMaxFileBytes = 512u * 1024u * 1024u;  // refuse larger files
 constexpr std::size_t kGotMax = 48;                        // longest `got` text
 
+// Control characters written as \n, \r, \t or \xHH, so a diagnostic stays one line.
+std::string one_line(const std::string& s) {
+  std::string o;
+  for (const char ch : s) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c != 0x7F) { o += ch; continue; }
+    static const char hex[] = "0123456789abcdef";
+    o += c == '\n' ? "\\n" : c == '\r' ? "\\r" : c == '\t' ? "\\t" : std::string("\\x") + hex[c >> 4] + hex[c & 15];
+  }
+  return o;
+}
+
 std::string clip(const std::string& s) {
-  if (s.size() <= kGotMax) return s;
-  return s.substr(0, kGotMax) + "...";
+  if (s.size() <= kGotMax) return one_line(s);
+  return one_line(s.substr(0, kGotMax)) + "...";
 }
 
 Mark to_mark(const yaml_mark_t& m) { return Mark{static_cast<int>(m.line) + 1, static_cast<int>(m.column) + 1}; }
@@ -332,7 +344,7 @@ std::string Diagnostic::str() const {
   s += ':';
   s += std::to_string(mark.col);
   s += ": ";
-  s += path.empty() ? std::string("(document)") : path;
+  s += path.empty() ? std::string("(document)") : one_line(path);
   s += ": ";
   s += what;
   s += " (got ";

@@ -16,6 +16,18 @@ namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
+// Control characters written as \n, \r, \t or \xHH, so an error stays one line.
+std::string one_line(const std::string& s) {
+  std::string o;
+  for (const char ch : s) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c != 0x7F) { o += ch; continue; }
+    static const char hex[] = "0123456789abcdef";
+    o += c == '\n' ? "\\n" : c == '\r' ? "\\r" : c == '\t' ? "\\t" : std::string("\\x") + hex[c >> 4] + hex[c & 15];
+  }
+  return o;
+}
+
 struct Ctx {
   yaml_document_t* doc;
   const std::string& file;
@@ -23,9 +35,9 @@ struct Ctx {
 
   void err(const yaml_node_t* n, const std::string& path, const std::string& what, const std::string& got) {
     std::ostringstream o;
-    o << file << ":" << (n ? n->start_mark.line + 1 : 1) << ":" << (n ? n->start_mark.column + 1 : 1) << ": " << path
+    o << file << ":" << (n ? n->start_mark.line + 1 : 1) << ":" << (n ? n->start_mark.column + 1 : 1) << ": " << one_line(path)
       << ": " << what;
-    if (!got.empty()) o << " (got " << got << ")";
+    if (!got.empty()) o << " (got " << one_line(got) << ")";
     errors.push_back(o.str());
   }
   yaml_node_t* node(int id) { return yaml_document_get_node(doc, id); }
