@@ -36,8 +36,11 @@ TSUP_OBJ := $(TSUP_SRC:%.cpp=$(BUILD)/obj/%.o)
 BENCH_SRC:= $(wildcard tests/bench/bench_*.cpp)
 BENCH_BIN:= $(BENCH_SRC:tests/bench/%.cpp=$(BUILD)/bench/%)
 
-.PHONY: all deps test test-unit test-integration run bench clean image target-test fuzz test-asan rt-check check-config
+.PHONY: all deps test test-unit test-integration run bench clean image target-test fuzz fuzz-build test-asan rt-check check-config
 all: $(BUILD)/wtp $(TOOLS)
+
+# Object files are kept between builds (they are intermediate in the pattern chains).
+.SECONDARY:
 
 deps:
 	@bash scripts/install-deps.sh
@@ -109,6 +112,41 @@ test-asan: deps
 	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  bash scripts/run-tests.sh $(ASAN_BUILD) $(filter-out %/test_zero_alloc,$(UNIT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%) $(INT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%))
 
+# libFuzzer targets tests/fuzz/fuzz_*.cpp (clang++-14, ASan + UBSan), built with the library
+# sources into build/fuzz/ and run FUZZ_SECONDS each on tests/fuzz/corpus/<target>/; exits
+# non-zero on a crash (scripts/fuzz.sh). The library is instrumented for coverage.
+FUZZ_CXX     ?= clang++-14
+FUZZ_SECONDS ?= 60
+FUZZ_BUILD   := $(BUILD)/fuzz
+FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+FUZZ_FLAGS   := -std=c++17 -O1 -g -Wall -Wextra $(FUZZ_SAN) -MMD -MP
+FUZZ_SRC     := $(wildcard tests/fuzz/fuzz_*.cpp)
+FUZZ_BIN     := $(FUZZ_SRC:tests/fuzz/%.cpp=$(FUZZ_BUILD)/%)
+FUZZ_LIB_OBJ := $(LIB_SRC:%.cpp=$(FUZZ_BUILD)/obj/%.o)
+FUZZ_LIB     := $(FUZZ_BUILD)/libwtp_fuzz.a
+
+$(FUZZ_BUILD)/obj/%.o: %.cpp
+	@mkdir -p $(dir $@)
+	$(FUZZ_CXX) $(CPPFLAGS) $(FUZZ_FLAGS) -fsanitize=fuzzer-no-link -c $< -o $@
+
+$(FUZZ_LIB): $(FUZZ_LIB_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(FUZZ_BUILD)/fuzz_%: $(FUZZ_BUILD)/obj/tests/fuzz/fuzz_%.o $(FUZZ_LIB)
+	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer $< $(FUZZ_LIB) -lyaml -lcomedi -lsocketcan -lpthread -lm -o $@
+
+# Seed generator of the binary corpora (scripts/fuzz.sh seeds).
+$(FUZZ_BUILD)/seedgen: $(FUZZ_BUILD)/obj/tests/fuzz/seedgen.o $(FUZZ_LIB)
+	$(FUZZ_CXX) $(FUZZ_SAN) -fsanitize=fuzzer-no-link $< $(FUZZ_LIB) -lyaml -lcomedi -lsocketcan -lpthread -lm -o $@
+
+fuzz-build: $(FUZZ_BIN) $(FUZZ_BUILD)/seedgen
+
+fuzz:
+	@bash scripts/install-deps.sh fuzz
+	@$(MAKE) --no-print-directory fuzz-build
+	@FUZZ_SECONDS=$(FUZZ_SECONDS) bash scripts/fuzz.sh $(FUZZ_BUILD) $(FUZZ_BIN)
+
 # Statically linked firmware for the boot image.
 STATIC_BUILD := $(BUILD)/static
 static: deps
@@ -128,3 +166,4 @@ clean:
 	rm -rf $(BUILD)
 
 -include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)
+-include $(shell find $(FUZZ_BUILD)/obj -name '*.d' 2>/dev/null)
