@@ -32,7 +32,7 @@ KPKG_META=${KPKG_META:-linux-image-rt-amd64}
 say() { echo "build-image: $*"; }
 die() { echo "build-image: ERROR: $*" >&2; exit 1; }
 
-for tool in dpkg-deb depmod cpio gzip gcc busybox; do
+for tool in dpkg-deb depmod cpio gzip gcc strip busybox; do
   command -v "$tool" >/dev/null || die "missing host tool '$tool' (bash scripts/install-deps.sh image)"
 done
 mkdir -p "$CACHE"
@@ -110,6 +110,13 @@ copy_bin() {
     note "$dst (static)"
   fi
 }
+# Same for our own binaries, without their debug information (a -g static wtp
+# is ~70 MB, ~3 MB stripped; the image lives in RAM). The symbol table stays
+# for backtraces; the unstripped binary is in the build tree.
+copy_own_bin() {
+  copy_bin "$@"
+  strip --strip-debug "$2/$3" && note "$3: debug information stripped ($(du -h "$2/$3" | cut -f1))"
+}
 copy_bin "$(command -v ip)" "$BOX" /usr/sbin/ip           # iproute2: `type can bitrate`, `type vcan`
 copy_bin "$(command -v candump)" "$BOX" /usr/bin/candump
 copy_bin "$(command -v cansend)" "$BOX" /usr/bin/cansend
@@ -176,6 +183,9 @@ install -m 0644 "$ROOT/board/board.conf" "$BOX/etc/wtp/board.conf"
 install -m 0644 "$ROOT/board/box.yaml" "$BOX/etc/wtp/box.yaml"
 install -m 0644 "$ROOT/board/box-emu.yaml" "$BOX/etc/wtp/box-emu.yaml"
 [[ -f "$ROOT/board/wtp.dbc" ]] && install -m 0644 "$ROOT/board/wtp.dbc" "$BOX/etc/wtp/wtp.dbc"
+# c4g.sim of the configs (relative to /etc/wtp): the simulated controller's
+# parameters, used when a config switches to board c4g: sim (bench without a C4G).
+[[ -f "$ROOT/config/c4g_sim.yaml" ]] && install -m 0644 "$ROOT/config/c4g_sim.yaml" "$BOX/etc/wtp/c4g_sim.yaml"
 [[ -f "$ROOT/data/FT8578-SI-130-10.cal" ]] && install -m 0644 "$ROOT/data/FT8578-SI-130-10.cal" "$BOX/etc/wtp/"
 echo "root:x:0:0:root:/root:/bin/sh" > "$BOX/etc/passwd"
 echo "root:x:0:" > "$BOX/etc/group"
@@ -195,7 +205,7 @@ if [[ -z "$WTP_SRC" ]]; then
   fi
 fi
 if [[ -n "$WTP_SRC" ]]; then
-  copy_bin "$WTP_SRC" "$BOX" /usr/bin/wtp
+  copy_own_bin "$WTP_SRC" "$BOX" /usr/bin/wtp
   WTP_IN=yes
   say "wtp: $WTP_SRC"
 else
@@ -223,8 +233,9 @@ done
 copy_bin "$(command -v cyclictest)" "$TST" /test/bin/cyclictest
 C4G_SRC=""
 for c in "$BUILD/static/c4g_sim" "$BUILD/c4g_sim"; do [[ -x "$c" ]] && { C4G_SRC=$c; break; }; done
-if [[ -n "$C4G_SRC" ]]; then copy_bin "$C4G_SRC" "$TST" /test/bin/c4g_sim; else note "/test/bin/c4g_sim ABSENT (not built yet)"; fi
+if [[ -n "$C4G_SRC" ]]; then copy_own_bin "$C4G_SRC" "$TST" /test/bin/c4g_sim; else note "/test/bin/c4g_sim ABSENT (not built yet)"; fi
 [[ -f "$ROOT/config/c4g_sim.yaml" ]] && install -m 0644 "$ROOT/config/c4g_sim.yaml" "$TST/test/c4g_sim.yaml"
+[[ -n "$C4G_SRC" && ! -f "$TST/test/c4g_sim.yaml" ]] && die "c4g_sim is built but config/c4g_sim.yaml is missing"
 
 # ---- 6. archives --------------------------------------------------------------------
 mkcpio() {  # $1 tree, $2 output .cpio.gz (owner root, sorted, fixed mtimes)

@@ -10,11 +10,14 @@
  *   bytes 2-5: 0; byte 6: low nibble alive counter (+1 mod 16 per frame)
  *   byte 7: CRC-8 SAE J1850 (poly 0x1D, init 0xFF, xor-out 0xFF) over 0-6
  *
- * usage: pendant_send [-i IF] [-I ID] [-p PERIOD_MS] [-s SCHEDULE] [-v] [-m]
+ * usage: pendant_send [-i IF] [-I ID] [-p PERIOD_MS] [-s SCHEDULE] [-w FILE] [-v] [-m]
  *        pendant_send -c          print the CRC of "123456789" (0x4B) and exit
  *   SCHEDULE  comma-separated POS[+BUTTONS][!]:MS segments; POS is
  *             released|center|panic, BUTTONS a hex byte, '!' sends a wrong
  *             CRC during the segment; default "released:1000"
+ *   -w FILE   the first segment lasts at least its time and until FILE
+ *             exists (checked before every frame; the target test creates it
+ *             once the box reports `ready`)
  *   -v        print every frame sent, in candump -L format, on stdout
  *   -m        print "segment N POS crc=ok|bad t=SEC.USEC" at each segment
  *             start on stdout (CLOCK_REALTIME, as candump timestamps)
@@ -103,21 +106,23 @@ static void print_frame(const char *ifname, const struct can_frame *f) {
 }
 
 static void usage(void) {
-  fprintf(stderr, "usage: pendant_send [-i IF] [-I ID] [-p PERIOD_MS] [-s POS[+BTN][!]:MS,...] [-v] [-m] | -c\n");
+  fprintf(stderr, "usage: pendant_send [-i IF] [-I ID] [-p PERIOD_MS] [-s POS[+BTN][!]:MS,...] [-w FILE] [-v] [-m] | -c\n");
 }
 
 int main(int argc, char **argv) {
   const char *ifname = "vcan0";
   const char *schedule = "released:1000";
+  const char *waitfile = NULL;
   unsigned id = 0x181;
   long period_ms = 10;
   int verbose = 0, markers = 0, opt;
-  while ((opt = getopt(argc, argv, "i:I:p:s:vmch")) != -1) {
+  while ((opt = getopt(argc, argv, "i:I:p:s:w:vmch")) != -1) {
     switch (opt) {
       case 'i': ifname = optarg; break;
       case 'I': id = (unsigned)strtoul(optarg, NULL, 0); break;
       case 'p': period_ms = strtol(optarg, NULL, 10); break;
       case 's': schedule = optarg; break;
+      case 'w': waitfile = optarg; break;
       case 'v': verbose = 1; break;
       case 'm': markers = 1; break;
       case 'c': {
@@ -159,7 +164,7 @@ int main(int argc, char **argv) {
              (long long)now.tv_sec, now.tv_nsec / 1000);
       fflush(stdout);
     }
-    for (long j = 0; j < frames; ++j) {
+    for (long j = 0; j < frames || (k == 0 && waitfile && access(waitfile, F_OK) != 0); ++j) {
       struct can_frame f;
       memset(&f, 0, sizeof f);
       f.can_id = id;

@@ -159,15 +159,23 @@ check supervisor-restart-emcy "wtp-supervise did not restart with back-off and s
 WTP_STATE_SIG=${WTP_STATE_SIG:-'^(box_?)?state$'}      # box state (VAL_ table or contract order)
 WTP_WRENCH_SIG=${WTP_WRENCH_SIG:-'^(fh|force|f)_?[xyz]$'}  # operator force at P, N
 # The C4G simulator (src/tools/c4g_sim_main.cpp): the C4G side against the box
-# on 127.0.0.1:1000, 11 s, drives on after its config's drive_on_delay_s; it
-# prints key=value statistics at exit (replies, missing_replies, bad_replies).
-C4G_SIM_CMD=${C4G_SIM_CMD:-'c4g_sim --config /test/c4g_sim.yaml --box 127.0.0.1:1000 --duration 11'}
+# on 127.0.0.1:1000 (stopped with SIGTERM, at most 150 s), drives on after its
+# config's drive_on_delay_s; it prints key=value statistics at exit (replies,
+# missing_replies, late_replies, bad_replies, handshake_restarts, latency).
+# SCHED_FIFO 70 on core 0, as a controller's own real-time task: the test's
+# shell, candump and wtp's log writer must not delay its 2 ms packets.
+C4G_SIM_CMD=${C4G_SIM_CMD:-'c4g_sim --config /test/c4g_sim.yaml --box 127.0.0.1:1000 --duration 150 --rt-priority 70'}
 C4G_MIN_REPLIES=${C4G_MIN_REPLIES:-5000}                # 10 s at 500 Hz
+C4G_IN_FLIGHT=${C4G_IN_FLIGHT:-10}                     # replies in flight when c4g_sim stops (20 ms)
+# Box start-up at most (C4G handshake, drive on, bias). The handshake needs 12
+# replies in a row each before the next packet; emulation makes many late, so
+# c4g_sim restarts it until a run of 12 gets through (seconds on a busy host).
+WTP_READY_TIMEOUT_S=${WTP_READY_TIMEOUT_S:-90}
 DBC=/etc/wtp/wtp.dbc
 STATES="boot drive_off ready guiding stopping fault playback"  # CONTRACT.md section 4 order
 # =====================================================================================
 wtp_skip_all() {
-  for n in wtp-check-config wtp-sensor-comedi-square wtp-heartbeat-10hz wtp-diagnostics \
+  for n in wtp-check-config wtp-sensor-comedi-square wtp-heartbeat-10hz wtp-diagnostics wtp-diag-opforce-square \
            wtp-pendant-guiding wtp-pendant-bad-crc wtp-c4g-sim-answered wtp-sigterm-exit; do
     if [ "$REQUIRE_WTP" = 1 ]; then fail "$n" "$1"; else skip "$n" "$1"; fi
   done
@@ -188,31 +196,88 @@ wtp_tests() {
   rc=$?; sed 's/^/INFO wtp check: /' $T/check | head -40
   if [ $rc = 0 ]; then pass wtp-check-config; else fail wtp-check-config "wtp check exit $rc"; fi
 
-  # 2. one run: pendant frames from before the start, c4g_sim, wtp run, candump of everything
-  #    pendant schedule: released 4 s (wtp start, C4G start-up, drive on, bias
-  #    -> ready), center 1.5 s (-> guiding), released 1.5 s (-> ready), center
-  #    with bad CRC 1.5 s (never guiding), released 1 s; wtp starts 0.3 s after
-  #    the first pendant frame, c4g_sim 1 s after wtp, for 11 s.
-  timeout 16 candump -L "$CANIF" > $T/bus 2>/dev/null &
+  # 2. one run: pendant frames from before the start, wtp run, c4g_sim, candump
+  #    of everything. Pendant schedule: released until the box reports `ready`
+  #    on CAN (at least 2 s: wtp start, C4G start-up, drive on, bias; at most
+  #    WTP_READY_TIMEOUT_S), then center 1.5 s (-> guiding), released 1.5 s
+  #    (-> ready), center with bad CRC 1.5 s (never guiding), released 1 s.
+  #    wtp starts 0.3 s after the first pendant frame, c4g_sim 1 s after wtp;
+  #    c4g_sim stops (SIGTERM) once the pendant schedule is over and the box
+  #    reports (C4gRxPackets) C4G_MIN_REPLIES + 100 cycle packets received.
+  #    Waiting for `ready` and for a packet count instead of fixed times: an
+  #    emulated start-up and the emulated 2 ms cycle take what the host's CPU
+  #    allows (c4g_sim's own cycle stretches when its virtual CPU is starved).
+  rm -f $T/go
+  # Polled during the run, from the box's diagnostics: the state and the C4G
+  # cycle packets received (byte-aligned Intel signals of 8 and 16 bits in
+  # board/wtp.dbc), from a second capture of just those two messages so that
+  # polling stays cheap.
+  sigpos() {  # sigpos REGEX: "ID_HEX BYTE LENGTH" of the first signal matching
+    awk -v SIG="$1" '$1 == "BO_" { id = $2 }
+      $1 == "SG_" && tolower($2) ~ SIG { split($4, a, /[|@]/); printf "%03X %d %d\n", id, a[1] / 8, a[2]; exit }' $DBC 2>/dev/null
+  }
+  set -- $(sigpos "$WTP_STATE_SIG"); sid=${1:-0}; sbyte=${2:-0}
+  set -- $(sigpos '^c4grxpackets$'); rid=${1:-0}; rbyte=${2:-0}
+  sigval() {  # sigval ID BYTE LENGTH: value in the newest frame of ID, empty before the first
+    d=$(grep " $1#" $T/polled 2>/dev/null | tail -n 1 | sed -n 's/.*#//p')
+    [ -n "$d" ] || return 0
+    lo=$(echo "$d" | cut -c$((2 * $2 + 1))-$((2 * $2 + 2))); hi=""
+    [ "$3" = 16 ] && hi=$(echo "$d" | cut -c$((2 * $2 + 3))-$((2 * $2 + 4)))
+    printf '%d' "0x$hi$lo"
+  }
+  timeout 240 candump -L "$CANIF" > $T/bus 2>/dev/null &
   dump=$!
-  pendant_send -i "$CANIF" -m -s released:4000,center:1500,released:1500,center!:1500,released:1000 > $T/seg 2>&1 &
+  timeout 240 candump -L "$CANIF,$sid:7FF,$rid:7FF" > $T/polled 2>/dev/null &
+  sdump=$!
+  pendant_send -i "$CANIF" -m -w $T/go -s released:2000,center:1500,released:1500,center!:1500,released:1000 > $T/seg 2>&1 &
   pend=$!
   sleep 0.3
-  wtp run --config "$cfg" > $T/wtp.log 2>&1 &
+  # Major-frame pacing, as board/init starts wtp in wtp.mode=emu (board/README.md).
+  t_wtp=$(uptime_s)
+  WTP_EXEC_PACING=${WTP_EXEC_PACING:-major} wtp run --config "$cfg" --log $T/run.csv > $T/wtp.log 2>&1 &
   wtp=$!
   sleep 1
   sim=""
   if [ -x /test/bin/c4g_sim ] && [ -r /test/c4g_sim.yaml ]; then
+    t_sim=$(uptime_s)
     $C4G_SIM_CMD > $T/c4g 2>&1 &
     sim=$!
   fi
+  t_link=""; t_ready=""; i=0
+  while [ $i -lt $((WTP_READY_TIMEOUT_S * 4)) ] && kill -0 $wtp 2>/dev/null; do
+    st=$(sigval $sid $sbyte 8)
+    [ -z "$t_link" ] && [ -n "$st" ] && [ "$st" != 0 ] && t_link=$(uptime_s)
+    if [ "$st" = 2 ]; then t_ready=$(uptime_s); break; fi
+    usleep 250000; i=$((i + 1))
+  done
+  [ -n "$t_ready" ] || info "the box did not report ready within $WTP_READY_TIMEOUT_S s (last state ${st:-none})"
+  touch $T/go
   wait $pend
-  if [ -n "$sim" ]; then wait $sim; simrc=$?; fi
+  t_pend=$(uptime_s)
+  [ -n "$t_link" ] || t_link=$t_pend
+  if [ -n "$sim" ]; then
+    # until the box has received C4G_MIN_REPLIES + 100 cycle packets (c4g_sim
+    # ends by itself after its --duration at the latest)
+    while kill -0 $sim 2>/dev/null; do
+      rx=$(sigval $rid $rbyte 16)
+      [ -n "$rx" ] && [ "$rx" -ge $((C4G_MIN_REPLIES + 100)) ] && break
+      usleep 250000
+    done
+    t_simstop=$(uptime_s)
+    info "box: ${rx:-no} C4G cycle packets received when c4g_sim is stopped"
+    kill -TERM $sim 2>/dev/null; wait $sim; simrc=$?
+  fi
   alive=0; kill -0 $wtp 2>/dev/null && alive=1
+  t_term=$(uptime_s)
   kill -TERM $wtp 2>/dev/null
   i=0; while kill -0 $wtp 2>/dev/null && [ $i -lt 50 ]; do usleep 100000; i=$((i + 1)); done
   if kill -0 $wtp 2>/dev/null; then kill -KILL $wtp; wrc=killed; else wait $wtp; wrc=$?; fi
-  kill $dump 2>/dev/null; wait $dump 2>/dev/null
+  t_exit=$(uptime_s)
+  kill $dump $sdump 2>/dev/null; wait $dump $sdump 2>/dev/null
+  rel() { [ -n "$1" ] && awk -v a="$t_wtp" -v b="$1" 'BEGIN { printf "%.2f s", b - a }' || echo "-"; }
+  info "timeline from the wtp start: c4g_sim started $(rel "$t_sim"), box reported the C4G $(rel "$t_link")," \
+       "ready $(rel "$t_ready"), pendant schedule done $(rel "$t_pend"), c4g_sim stopped $(rel "$t_simstop")," \
+       "SIGTERM to wtp $(rel "$t_term"), wtp exited $(rel "$t_exit")"
   tail -n 30 $T/wtp.log | sed 's/^/INFO wtp: /'
   sed 's/^/INFO pendant: /' $T/seg
 
@@ -244,9 +309,43 @@ wtp_tests() {
     : > $T/state; : > $T/wrench
   fi
 
-  # sensor: channel 1's square wave (+-1 V, 100 ms) reaches the operator wrench
-  # through the calibration matrix: each force component alternates between two
-  # levels; seen in the 20 Hz diagnostics.
+  # sensor, ADC + filter path: wtp's run log (500 Hz rows) carries the filtered
+  # volts of the channel list [0..5] as adc1..adc6. comedi_test: adc2 (channel
+  # 1) is the +-1 V square wave with a 100 ms period (25 rows per half period),
+  # adc1 (channel 0) the sawtooth over -1..+1 V, adc3..adc6 0 V. Rows from 0.5 s
+  # on (the 10-tap moving average is full long before).
+  awk -F, -v skip=0.5 '
+    NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+    $(col["t"]) < skip { next }
+    { n++; t = $(col["t"]); a1 = $(col["adc1"]); a2 = $(col["adc2"])
+      if (n == 1) { t0 = t; mn1 = a1; mx1 = a1 }
+      if (a1 < mn1) mn1 = a1; if (a1 > mx1) mx1 = a1
+      for (k = 3; k <= 6; k++) { v = $(col["adc" k]); if (v < 0) v = -v; if (v > z) z = v }
+      if (a2 > 0.5) { hi++; hs += a2; h = 1 } else if (a2 < -0.5) { lo++; ls += a2; h = -1 } else { mid++; h = 0 }
+      if (h != 0) { if (last != 0 && h != last) { if (nt) dt[nd++] = t - tt; tt = t; nt++ } last = h }
+      t1 = t }
+    END { for (i = 1; i < nd; i++) for (j = i; j > 0 && dt[j - 1] > dt[j]; j--) { x = dt[j]; dt[j] = dt[j - 1]; dt[j - 1] = x }
+      printf "rows=%d span_s=%.2f high_v=%.4f low_v=%.4f high=%d low=%d between=%d transitions=%d half_period_s=%.4f adc1_min=%.4f adc1_max=%.4f adc3_6_max_abs=%.4f\n",
+        n, t1 - t0, hi ? hs / hi : 0, lo ? ls / lo : 0, hi, lo, mid, nt, nd ? dt[int(nd / 2)] : 0, mn1, mx1, z }' $T/run.csv > $T/adc 2>&1
+  info "run log: $(wc -l < $T/run.csv 2>/dev/null) lines, $(head -1 $T/run.csv 2>/dev/null | tr ',' '\n' | grep -c .) columns"
+  info "run log adc: $(cat $T/adc)"
+  a=$(cat $T/adc); ok=0
+  span=$(kv span_s "$a"); rows=$(kv rows "$a")
+  [ "${rows:-0}" -ge 2500 ] || { info "adc: fewer than 2500 rows (5 s at 500 Hz)"; ok=1; }
+  within "$(kv high_v "$a")" 1.0 0.02 && within "$(kv low_v "$a")" -1.0 0.02 || { info "adc: square levels not +-1 V"; ok=1; }
+  # the half period on the box's time base (real time at each frame; a stall
+  # of the emulated guest now and then takes frames out of a measurement): a
+  # sanity bound only
+  within "$(kv half_period_s "$a")" 0.050 0.0125 || { info "adc: square half period not about 50 ms"; ok=1; }
+  [ "$(kv transitions "$a")" -ge 100 ] || { info "adc: fewer than 100 square transitions"; ok=1; }
+  within "$(kv adc1_min "$a")" -1.0 0.05 && within "$(kv adc1_max "$a")" 1.0 0.05 || { info "adc: sawtooth not -1..+1 V"; ok=1; }
+  within "$(kv adc3_6_max_abs "$a")" 0 0.005 || { info "adc: channels 2..5 not 0 V"; ok=1; }
+  if [ $ok = 0 ]; then pass wtp-sensor-comedi-square
+  else fail wtp-sensor-comedi-square "adc2 of the run log is not comedi_test's +-1 V / 100 ms square wave"; fi
+
+  # sensor, on CAN: channel 1's square wave (+-1 V, 100 ms) reaches the operator
+  # wrench through the calibration matrix (16 N/V into Fy): each force component
+  # alternates between two levels; seen in the 20 Hz diagnostics.
   awk '{ v[$2] = v[$2] " " $3 } END { for (k in v) print k, v[k] }' $T/wrench | awk '
     { n = NF - 1; mn = 1e30; mx = -1e30; ch = 0
       for (i = 2; i <= NF; i++) { if ($i < mn) mn = $i; if ($i > mx) mx = $i }
@@ -256,9 +355,9 @@ wtp_tests() {
   sed 's/^/INFO wrench: /' $T/wrench.sum
   if awk '$0 ~ /samples=/ { split($3, a, "="); split($4, b, "="); split($5, c, "=");
           if (b[2] - a[2] > 1.0 && c[2] >= 10) ok = 1 } END { exit !ok }' $T/wrench.sum; then
-    pass wtp-sensor-comedi-square
+    pass wtp-diag-opforce-square
   else
-    fail wtp-sensor-comedi-square "no operator-force signal alternates by > 1 N"
+    fail wtp-diag-opforce-square "no operator-force signal alternates by > 1 N"
   fi
 
   # pendant: valid frames move ready -> guiding -> ready; bad-CRC frames never guide
@@ -283,17 +382,33 @@ wtp_tests() {
   fi
 
   # C4G exchange: c4g_sim on loopback, every packet answered for its whole run
+  # (at least C4G_MIN_REPLIES cycle packets = 10 s). Lateness is reported, not
+  # judged (TCG emulation timing means nothing): c4g_sim counts a packet not
+  # answered before its next one as missing_replies, and a reply that comes
+  # after that as late_replies, or as bad_replies when its handshake has been
+  # restarted meanwhile (the late reply then has another packet's size); a
+  # late handshake reply restarts the handshake. Judged:
+  #   - every packet answered: missing <= late + bad + C4G_IN_FLIGHT (late
+  #     replies still on their way or queued when c4g_sim stops are never
+  #     read by it);
+  #   - bad replies only from restarted handshakes: bad <= handshake_restarts
+  #     (a wrong reply in the cycle phase restarts nothing);
+  #   - replies + late >= C4G_MIN_REPLIES (10 s of the controller's 2 ms
+  #     cycle, however long the emulation took); c4g_sim exit 0.
   if [ -z "$sim" ]; then
-    if [ "$REQUIRE_WTP" = 1 ]; then fail wtp-c4g-sim-answered "c4g_sim not in image"
-    else skip wtp-c4g-sim-answered "c4g_sim not in image"; fi
+    fail wtp-c4g-sim-answered "c4g_sim or /test/c4g_sim.yaml not in the image with wtp"
   else
-    tail -n 16 $T/c4g | sed 's/^/INFO c4g_sim: /'
-    rep=$(sed -n 's/^replies=//p' $T/c4g); miss=$(sed -n 's/^missing_replies=//p' $T/c4g)
-    bad=$(sed -n 's/^bad_replies=//p' $T/c4g)
-    if [ "$simrc" = 0 ] && [ "${miss:-x}" = 0 ] && [ "${bad:-x}" = 0 ] && [ "${rep:-0}" -ge "$C4G_MIN_REPLIES" ]; then
+    sed 's/^/INFO c4g_sim: /' $T/c4g | tail -n 16
+    v() { sed -n "s/^$1=//p" $T/c4g; }
+    rep=$(v replies); miss=$(v missing_replies); late=$(v late_replies); bad=$(v bad_replies)
+    hsr=$(v handshake_restarts); sent=$(v cycle_sent)
+    info "c4g: $sent cycle packets; $rep replies in time, $late late (reported, not judged), $bad bad," \
+         "$hsr handshake restarts; latency p50 $(v latency_p50_us) us p99 $(v latency_p99_us) us max $(v latency_max_us) us"
+    if [ "$simrc" = 0 ] && [ -n "$miss" ] && [ -n "$late" ] && [ -n "$bad" ] && [ -n "$hsr" ] &&
+       [ "$miss" -le $((late + bad + C4G_IN_FLIGHT)) ] && [ "$bad" -le "$hsr" ] && [ $((rep + late)) -ge "$C4G_MIN_REPLIES" ]; then
       pass wtp-c4g-sim-answered
     else
-      fail wtp-c4g-sim-answered "c4g_sim exit $simrc, replies=$rep missing=$miss bad=$bad"
+      fail wtp-c4g-sim-answered "c4g_sim exit $simrc, replies=$rep late=$late missing=$miss bad=$bad handshake_restarts=$hsr"
     fi
   fi
 
@@ -304,3 +419,10 @@ wtp_tests() {
 wtp_tests
 
 echo "target: $P passed, $F failed, $S skipped"
+
+# The test files for the host: the virtio serial port named wtp.artifacts
+# (scripts/target-test.sh) -> BUILD_DIR/image/target-artifacts.tar.gz.
+for p in /sys/class/virtio-ports/vport*; do
+  [ "$(cat $p/name 2>/dev/null)" = wtp.artifacts ] && [ -c /dev/${p##*/} ] || continue
+  tar -czf - -C /tmp target-test 2>/dev/null > /dev/${p##*/}
+done
