@@ -26,6 +26,9 @@ exec:
   # 10-50x slower, so every slot overruns. The statistics are still printed
   # at exit; an overrun streak never faults here.
   overrun_limit: 1000000
+  # TCG emulation cannot wake a thread every 100 us: minor frames 1..19 run
+  # right after each C4G packet (the DAQ buffers the 10 kHz scans meanwhile).
+  pacing: major
   watchdog: /dev/watchdog        # softdog without nowayout in emulation (board/modules.txt)
 
 c4g:

@@ -35,6 +35,9 @@ exec:
   overrun_limit: 3     # int >= 1 (3): consecutive budget overruns of one slot -> fault `overrun`
   watchdog: ""         # string (""): hardware watchdog device kicked every major frame,
                        #   "" = none; on the box /dev/watchdog
+  pacing: minor        # minor | major (minor): minor = every 100 us minor frame on the clock;
+                       #   major = minor frames 1..19 run right after the C4G packet (needs c4g: udp;
+                       #   for emulated targets that cannot wake every 100 us, never on the box)
 
 # C4G open exchange over UDP (the C4G sends every 2 ms and is the clock master).
 c4g:

@@ -131,6 +131,7 @@ class Box {
   const Pose& flange_T_tcp() const { return flange_T_tcp_; }
 
  private:
+  static void reply_now(Box& b, int64_t t_ns);  // encode and send the reply to the latest cycle packet
   void compute_reference_kinematics();
   void recorder_step(double t_s, uint8_t edges);
   double time_s(int64_t t_ns);

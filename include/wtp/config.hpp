@@ -53,6 +53,8 @@ struct RtConfig {
 struct ExecConfig {
   int overrun_limit = 3;  ///< consecutive budget overruns of one slot -> fault `overrun`, >= 1
   std::string watchdog;   ///< hardware watchdog device path, "" = none (box: /dev/watchdog)
+  bool major_pacing = false;  ///< `pacing: major`: minor frames 1..19 run right after the C4G packet
+                              ///< (emulated targets that cannot wake every 100 us); default `minor`
 };
 
 /// `c4g:` C4G open exchange (UDP).

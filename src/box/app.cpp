@@ -583,7 +583,7 @@ int cmd_run(const AppOptions& o) {
   std::unique_ptr<LiveSimSensor> live;
   static Box box;
 
-  // Major-frame pacing (WTP_EXEC_PACING=major; the emulated box: board/init
+  // Major-frame pacing (exec.pacing: major, or WTP_EXEC_PACING=major; the emulated box: board/init
   // exports it in wtp.mode=emu). An emulated CPU (qemu TCG) cannot wake a
   // thread every 100 us (wake-up latency ~0.1-0.5 ms, stalls of tens of ms),
   // so the default pacing skips most minor frames there, the 500 Hz ones with
@@ -595,15 +595,18 @@ int cmd_run(const AppOptions& o) {
   // Every C4G packet gets a major frame of its own (OnePacketPerFrame): after
   // a stall the box works through the queued packets, answering each (late),
   // instead of answering the newest only. The real box keeps the default
-  // minor-frame pacing (WTP_EXEC_PACING unset or `minor`).
+  // minor-frame pacing (exec.pacing: minor).
+  // exec.pacing in the config; the environment (WTP_EXEC_PACING) may override it.
   const char* pacing = std::getenv("WTP_EXEC_PACING");
-  const bool major_pacing = pacing != nullptr && std::strcmp(pacing, "major") == 0;
+  const bool major_pacing =
+      (pacing != nullptr && std::strcmp(pacing, "major") == 0) || (cfg.exec.major_pacing && (pacing == nullptr || pacing[0] == '\0'));
   if (pacing != nullptr && !major_pacing && pacing[0] != '\0' && std::strcmp(pacing, "minor") != 0) {
     std::fprintf(stderr, "wtp: WTP_EXEC_PACING: expected minor or major (got %s)\n", pacing);
     return 2;
   }
   if (major_pacing && cfg.board.c4g != C4gBoard::udp) {
-    std::fprintf(stderr, "wtp: WTP_EXEC_PACING=major needs board c4g: udp (the C4G packet paces the frames)\n");
+    std::fprintf(stderr, "%s: exec.pacing: major needs board c4g: udp (the C4G packet paces the frames)\n",
+                 o.config.c_str());
     return 2;
   }
   /// At most one datagram per major frame reaches the box (major-frame pacing).
@@ -783,7 +786,7 @@ int cmd_run(const AppOptions& o) {
     };
     MajorFramePacer major_pacer(clock, box, c4g_gate);
     exec::Pacer& pace = major_pacing ? static_cast<exec::Pacer&>(major_pacer) : static_cast<exec::Pacer&>(pacer);
-    std::printf("exec: %s\n", major_pacing ? "major-frame pacing (WTP_EXEC_PACING=major): minor frames 1..19 back to back"
+    std::printf("exec: %s\n", major_pacing ? "major-frame pacing (exec.pacing: major): minor frames 1..19 back to back"
                                             : "minor-frame pacing: minor 0 at the C4G packet, 100 us minor frames");
     std::fflush(stdout);
     box.set_time_origin(boot_ns);

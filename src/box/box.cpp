@@ -265,6 +265,12 @@ void Box::slot_pendant_rx(Box& b, const exec::SlotTick& t) {
 void Box::slot_c4g_receive(Box& b, const exec::SlotTick& t) {
   b.reply_due_ = false;
   auto handle = [&](const uint8_t* buf, int len, int64_t at_ns) {
+    // Every cycle packet gets its own reply: one that came before this one in
+    // the same frame is answered now, with the references being sent.
+    if (b.reply_due_) {
+      Box::reply_now(b, at_ns);
+      b.reply_due_ = false;
+    }
     int rl = 0;
     const C4gEvent ev = b.link_.on_datagram(buf, len, at_ns, b.tx_buf_, rl);
     if (ev == C4gEvent::cycle) {
@@ -283,7 +289,7 @@ void Box::slot_c4g_receive(Box& b, const exec::SlotTick& t) {
   for (int k = 0; k < 8; ++k) {
     const int n = b.ports_.c4g->receive(b.rx_buf_, int(sizeof b.rx_buf_), b.opt_.c4g_event_paced ? 0 : t.t_ns);
     if (n <= 0) break;
-    handle(b.rx_buf_, n, b.opt_.c4g_event_paced ? t.t_ns : t.t_ns);
+    handle(b.rx_buf_, n, t.t_ns);
   }
   b.link_.poll(t.t_ns);
 }
@@ -608,8 +614,7 @@ void Box::recorder_step(double t_s, uint8_t edges) {
   }
 }
 
-void Box::slot_c4g_send(Box& b, const exec::SlotTick& t) {
-  if (!b.reply_due_) return;
+void Box::reply_now(Box& b, int64_t t_ns) {
   if (b.have_cmd_) {
     if (!b.link_.set_references(b.q_cmd_, b.dq_cmd_)) b.non_finite_ = true;
   } else {
@@ -618,8 +623,13 @@ void Box::slot_c4g_send(Box& b, const exec::SlotTick& t) {
   int len = 0;
   if (b.link_.rebuild_reply(b.tx_buf_, len) && len > 0) {
     b.ports_.c4g->send(b.tx_buf_, len);
-    b.link_.on_sent(b.last_rx_ns_, t.t_ns);
+    b.link_.on_sent(b.last_rx_ns_, t_ns);
   }
+}
+
+void Box::slot_c4g_send(Box& b, const exec::SlotTick& t) {
+  if (!b.reply_due_) return;
+  reply_now(b, t.t_ns);
   b.reply_due_ = false;
 }
 

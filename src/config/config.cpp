@@ -164,6 +164,9 @@ class Loader {
     if (!r.ok()) return;
     r.integer("overrun_limit", x.overrun_limit, 1, 1000000);
     r.str("watchdog", x.watchdog);
+    int pacing = x.major_pacing ? 1 : 0;
+    r.choice("pacing", Strs{"minor", "major"}, pacing);
+    x.major_pacing = pacing == 1;
     r.finish();
   }
 
