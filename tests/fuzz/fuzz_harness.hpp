@@ -41,9 +41,15 @@ struct Bytes {
   bool empty() const { return pos >= n; }
   size_t left() const { return pos < n ? n - pos : 0; }
   uint8_t u8() { return pos < n ? p[pos++] : 0; }
-  uint16_t u16() { return uint16_t(u8() | (uint16_t(u8()) << 8)); }
+  // (one read per statement: the order of operands within an expression is unspecified)
+  uint16_t u16() {
+    const uint16_t lo = u8();
+    const uint16_t hi = u8();
+    return uint16_t(lo | (hi << 8));
+  }
   float f32() {
-    uint32_t u = uint32_t(u8()) | (uint32_t(u8()) << 8) | (uint32_t(u8()) << 16) | (uint32_t(u8()) << 24);
+    uint32_t u = 0;
+    for (int i = 0; i < 4; ++i) u |= uint32_t(u8()) << (8 * i);
     float f;
     std::memcpy(&f, &u, 4);
     return f;
