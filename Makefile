@@ -105,9 +105,12 @@ rt-check: deps
 
 # The whole unit + integration suite under AddressSanitizer and UBSan
 # (the allocation-counting suite test_zero_alloc is left out: it interposes malloc).
+# g++ 12 at -O1 with ASan reports a false maybe-uninitialized inside libstdc++'s
+# <regex>; that one warning is not an error here.
 ASAN_BUILD := $(BUILD)/asan
 test-asan: deps
 	@$(MAKE) --no-print-directory -j$$(nproc) BUILD=$(ASAN_BUILD) OPT=-O1 \
+	  WARN="$(WARN) -Wno-maybe-uninitialized" \
 	  SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" tests-build
 	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  bash scripts/run-tests.sh $(ASAN_BUILD) $(filter-out %/test_zero_alloc,$(UNIT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%) $(INT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%))
