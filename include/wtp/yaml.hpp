@@ -135,6 +135,10 @@ bool load_document(const std::string& source, const std::string& name, bool from
   }
 }
 
+/// `s` with control characters written as \n, \r, \t or \xHH, so that a
+/// diagnostic that quotes it stays on one line.
+std::string escape_one_line(const std::string& s);
+
 /// Reads a whole file into `out`; false with `err` (optional) on failure.
 bool read_file_bytes(const std::string& path, std::string& out, std::string* err = nullptr);
 

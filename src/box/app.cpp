@@ -371,6 +371,24 @@ void print_summary(const Box& box, const exec::ExecutiveCore& ex, double duratio
   std::fflush(stdout);
 }
 
+/// Boots the box on its ports and loads the program to play; on a problem
+/// prints it, stops the writer threads and returns false (exit 2).
+bool boot_box(Box& box, const AppOptions& o, const Config& cfg, const BoxPorts& ports, Outputs& out,
+              const BoxOptions& bo, const Program* prog_in) {
+  std::string err;
+  if (!box.init(cfg, ports, out.sinks(), bo, &err)) {
+    std::cerr << o.config << ": " << err << "\n";
+    out.stop();
+    return false;
+  }
+  if (prog_in != nullptr && !box.load_program(*prog_in, &err)) {
+    std::cerr << o.program_in << ": " << err << "\n";
+    out.stop();
+    return false;
+  }
+  return true;
+}
+
 exec::ExecSnapshot g_unused_snapshot;  // keeps the snapshot type instantiated for tools
 
 }  // namespace
@@ -447,16 +465,7 @@ int cmd_sim(const AppOptions& o) {
   static Box box;  // large: keep it off the stack
   BoxOptions bo;
   bo.exact_reference = true;
-  if (!box.init(cfg, cell.ports(), out.sinks(), bo, &err)) {
-    std::cerr << o.config << ": " << err << "\n";
-    out.stop();
-    return 2;
-  }
-  if (have_in && !box.load_program(prog_in, &err)) {
-    std::cerr << o.program_in << ": " << err << "\n";
-    out.stop();
-    return 2;
-  }
+  if (!boot_box(box, o, cfg, cell.ports(), out, bo, have_in ? &prog_in : nullptr)) return 2;
   box.set_time_origin(0);
   VirtualClock measure(0);
   exec::Executive ex(kBoxSlots, box, measure);
@@ -701,16 +710,7 @@ int cmd_run(const AppOptions& o) {
   }
   BoxOptions bo;
   bo.c4g_event_paced = cfg.board.c4g == C4gBoard::udp;
-  if (!box.init(cfg, ports, out.sinks(), bo, &err)) {
-    std::cerr << o.config << ": " << err << "\n";
-    out.stop();
-    return 2;
-  }
-  if (have_in && !box.load_program(prog_in, &err)) {
-    std::cerr << o.program_in << ": " << err << "\n";
-    out.stop();
-    return 2;
-  }
+  if (!boot_box(box, o, cfg, ports, out, bo, have_in ? &prog_in : nullptr)) return 2;
   // Watchdog: a hung box resets (the write happens once per second from this thread).
   int wd = -1;
   if (!cfg.exec.watchdog.empty()) {

@@ -22,17 +22,7 @@ constexpr int kMaxDepth = 64;                              // nesting limit (hos
 constexpr std::size_t kMaxFileBytes = 512u * 1024u * 1024u;  // refuse larger files
 constexpr std::size_t kGotMax = 48;                        // longest `got` text
 
-// Control characters written as \n, \r, \t or \xHH, so a diagnostic stays one line.
-std::string one_line(const std::string& s) {
-  std::string o;
-  for (const char ch : s) {
-    const unsigned char c = static_cast<unsigned char>(ch);
-    if (c >= 0x20 && c != 0x7F) { o += ch; continue; }
-    static const char hex[] = "0123456789abcdef";
-    o += c == '\n' ? "\\n" : c == '\r' ? "\\r" : c == '\t' ? "\\t" : std::string("\\x") + hex[c >> 4] + hex[c & 15];
-  }
-  return o;
-}
+std::string one_line(const std::string& s) { return escape_one_line(s); }
 
 std::string clip(const std::string& s) {
   if (s.size() <= kGotMax) return one_line(s);
@@ -786,6 +776,17 @@ void MapReader::finish() try {
              uniq.empty() ? std::string("unknown key") : "unknown key, expected one of: " + list, k);
   }
 } catch (...) {
+}
+
+std::string escape_one_line(const std::string& s) {
+  std::string o;
+  for (const char ch : s) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c != 0x7F) { o += ch; continue; }
+    static const char hex[] = "0123456789abcdef";
+    o += c == '\n' ? "\\n" : c == '\r' ? "\\r" : c == '\t' ? "\\t" : std::string("\\x") + hex[c >> 4] + hex[c & 15];
+  }
+  return o;
 }
 
 }  // namespace wtp

@@ -10,23 +10,14 @@
 #include <sstream>
 
 #include "wtp/c4g_sim.hpp"
+#include "wtp/yaml.hpp"
 
 namespace wtp {
 namespace {
 
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
-// Control characters written as \n, \r, \t or \xHH, so an error stays one line.
-std::string one_line(const std::string& s) {
-  std::string o;
-  for (const char ch : s) {
-    const unsigned char c = static_cast<unsigned char>(ch);
-    if (c >= 0x20 && c != 0x7F) { o += ch; continue; }
-    static const char hex[] = "0123456789abcdef";
-    o += c == '\n' ? "\\n" : c == '\r' ? "\\r" : c == '\t' ? "\\t" : std::string("\\x") + hex[c >> 4] + hex[c & 15];
-  }
-  return o;
-}
+std::string one_line(const std::string& s) { return escape_one_line(s); }
 
 struct Ctx {
   yaml_document_t* doc;
