@@ -307,7 +307,11 @@ TEST(C4gUdp, TenSecondsRealTimeAgainstSeparateController) {
   std::printf("[10s] gaps: %lld misses implied by the observed arrivals (host scheduling), largest run %lld\n",
               (long long)g.misses, (long long)g.max_run);
   EXPECT_GE(int64_t(n.missed), g.misses);
-  EXPECT_LE(int64_t(n.missed), g.misses + 2);  // + at most the tail after the last packet
+  // + at most the tail after the last packet, and a slack of 0.5 % of the
+  // packets: on a loaded host (sanitizer builds) the link's poll can run
+  // late while a packet already waits in the socket, a miss the arrival
+  // times taken after the read cannot show.
+  EXPECT_LE(int64_t(n.missed), g.misses + 2 + int64_t(n.packets / 200));
   EXPECT_EQ(link.status().link_lost, g.max_run >= lp.timing.missed_limit);
 }
 
