@@ -200,6 +200,11 @@ class Box {
   Pose ref_flange_{}, ref_tcp_{}, ref_P_{};
   Vec3 ref_v_flange_ = Vec3::Zero(), ref_w_ = Vec3::Zero(), ref_v_tcp_ = Vec3::Zero(), ref_v_P_ = Vec3::Zero();
   double ref_max_point_speed_ = 0, ref_max_depth_ = 0, cand_max_point_speed_ = 0, cand_max_depth_ = 0;
+  // forward kinematics of this cycle's candidate (reused by the record slot when it is sent)
+  Pose cand_flange_{};
+  Vec6 cand_twist_ = Vec6::Zero();
+  Joints cand_q_ = Joints::Zero(), cand_dq_ = Joints::Zero();
+  bool cand_valid_ = false;
   // recorder
   bool recording_ = false;
   double next_path_s_ = 0;

@@ -16,7 +16,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
-#include <fstream>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -51,10 +50,9 @@ bool file_exists(const std::string& p) {
 }
 
 std::string read_file(const std::string& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
+  std::string bytes;
+  read_file_bytes(p, bytes);  // the YAML layer's reader; "" when unreadable
+  return bytes;
 }
 
 std::string utc_now() {

@@ -435,6 +435,7 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
     f = kin::jacobian_flange(b.ik_params_.kin, q, J);
     const Vec6 tw = J * dq;
     const Vec3 v = tw.head<3>(), w = tw.tail<3>();
+    b.cand_twist_ = tw;  // kept for the record slot when these become the references
     const Vec3 tcp = f.p + f.R * b.flange_T_tcp_.p;
     const Vec3 p = f.p + f.R * b.flange_T_P_.p;
     vmax = std::max({v.norm(), point_velocity(v, w, tcp - f.p).norm(), point_velocity(v, w, p - f.p).norm()});
@@ -482,6 +483,10 @@ void Box::slot_admittance(Box& b, const exec::SlotTick& t) {
   }
   b.cand_max_point_speed_ = vmax;
   b.cand_max_depth_ = depth;
+  b.cand_flange_ = f;
+  b.cand_q_ = b.q_cand_;
+  b.cand_dq_ = b.dq_cand_;
+  b.cand_valid_ = true;
 }
 
 void Box::slot_safety(Box& b, const exec::SlotTick& t) {
@@ -634,9 +639,18 @@ void Box::slot_c4g_send(Box& b, const exec::SlotTick& t) {
 }
 
 void Box::compute_reference_kinematics() {
-  Mat6 J;
-  ref_flange_ = kin::jacobian_flange(ik_params_.kin, q_cmd_, J);
-  const Vec6 tw = J * dq_cmd_;
+  Vec6 tw;
+  if (cand_valid_ && q_cmd_ == cand_q_ && dq_cmd_ == cand_dq_) {
+    // The references sent are this cycle's candidate: the admittance slot
+    // already has their forward kinematics and twist.
+    ref_flange_ = cand_flange_;
+    tw = cand_twist_;
+  } else {
+    Mat6 J;
+    ref_flange_ = kin::jacobian_flange(ik_params_.kin, q_cmd_, J);
+    tw = J * dq_cmd_;
+  }
+  cand_valid_ = false;
   ref_v_flange_ = tw.head<3>();
   ref_w_ = tw.tail<3>();
   ref_tcp_ = ref_flange_ * flange_T_tcp_;

@@ -25,21 +25,23 @@ float get_f32(const uint8_t* p) {
   std::memcpy(&f, &u, 4);
   return f;
 }
-void put_i32(uint8_t* p, int32_t v) {
-  uint32_t u;
-  std::memcpy(&u, &v, 4);
+namespace {
+void put_u32(uint8_t* p, uint32_t u) {
   p[0] = uint8_t(u);
   p[1] = uint8_t(u >> 8);
   p[2] = uint8_t(u >> 16);
   p[3] = uint8_t(u >> 24);
 }
+}  // namespace
+void put_i32(uint8_t* p, int32_t v) {
+  uint32_t u;
+  std::memcpy(&u, &v, 4);
+  put_u32(p, u);
+}
 void put_f32(uint8_t* p, float v) {
   uint32_t u;
   std::memcpy(&u, &v, 4);
-  p[0] = uint8_t(u);
-  p[1] = uint8_t(u >> 8);
-  p[2] = uint8_t(u >> 16);
-  p[3] = uint8_t(u >> 24);
+  put_u32(p, u);
 }
 
 const char* to_string(InitError e) {
