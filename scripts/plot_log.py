@@ -56,34 +56,30 @@ def have(cols, *names):
     return all(n in cols and len(cols[n]) > 0 for n in names)
 
 
-def fig_forces(c, cfg):
+def _two_triplets(c, top, bottom, top_label, bottom_label, ylabels, title):
+    """Two stacked plots of the x, y, z components of two column families."""
     fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
     for k, st in zip("xyz", ["-", "--", ":"]):
-        ax[0].plot(c["t"], c["fh_" + k], st, label="f_" + k)
-        ax[1].plot(c["t"], c["th_" + k], st, label="tau_" + k)
-    ax[0].set_ylabel("force (N)")
-    ax[1].set_ylabel("torque (N m)")
+        ax[0].plot(c["t"], c[top + k], st, label=top_label + k)
+        ax[1].plot(c["t"], c[bottom + k], st, label=bottom_label + k)
+    ax[0].set_ylabel(ylabels[0])
+    ax[1].set_ylabel(ylabels[1])
     ax[1].set_xlabel("time (s)")
     for a in ax:
         a.grid(True)
         a.legend(loc="upper right")
-    ax[0].set_title("Operator wrench at the grasp point (world frame)")
+    ax[0].set_title(title)
     return fig
+
+
+def fig_forces(c, cfg):
+    return _two_triplets(c, "fh_", "th_", "f_", "tau_", ("force (N)", "torque (N m)"),
+                         "Operator wrench at the grasp point (world frame)")
 
 
 def fig_velocities(c, cfg):
-    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-    for k, st in zip("xyz", ["-", "--", ":"]):
-        ax[0].plot(c["t"], c["v_" + k], st, label="v_" + k)
-        ax[1].plot(c["t"], c["w_" + k], st, label="w_" + k)
-    ax[0].set_ylabel("linear velocity (m/s)")
-    ax[1].set_ylabel("angular velocity (rad/s)")
-    ax[1].set_xlabel("time (s)")
-    for a in ax:
-        a.grid(True)
-        a.legend(loc="upper right")
-    ax[0].set_title("Virtual tool velocities at P (world frame)")
-    return fig
+    return _two_triplets(c, "v_", "w_", "v_", "w_", ("linear velocity (m/s)", "angular velocity (rad/s)"),
+                         "Virtual tool velocities at P (world frame)")
 
 
 def fig_exact(c, cfg):
