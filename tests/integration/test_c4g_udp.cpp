@@ -57,6 +57,8 @@ struct BoxRun {
   std::vector<double> track_err;
   std::vector<int64_t> gaps_ns;   // between consecutive in-order cycle packets, as the box saw them
   std::vector<uint64_t> lost_at;  // seq packets lost before each gap's packet
+  uint64_t missed_at_last_cycle = 0;  // the link's miss counter right after the last cycle packet
+  bool lost_at_last_cycle = false;     // and its link-lost latch then
 };
 
 // Misses a gap implies with the timer's rule (packet j missed once now > last + j period + margin),
@@ -132,6 +134,8 @@ BoxRun run_box(C4gUdpPort& port, C4gLink& link, const std::function<bool()>& don
         }
         last_cycle_ns = t_rx;
         lost_before = link.status().n.seq_lost;
+        r.missed_at_last_cycle = link.status().n.missed;
+        r.lost_at_last_cycle = link.status().link_lost;
       }
       if (link.status().drive_on) {
         if (!started) {
@@ -306,13 +310,12 @@ TEST(C4gUdp, TenSecondsRealTimeAgainstSeparateController) {
   const GapSummary g = summarize(br, lp.timing);
   std::printf("[10s] gaps: %lld misses implied by the observed arrivals (host scheduling), largest run %lld\n",
               (long long)g.misses, (long long)g.max_run);
-  EXPECT_GE(int64_t(n.missed), g.misses);
-  // + at most the tail after the last packet, and a slack of 0.5 % of the
-  // packets: on a loaded host (sanitizer builds) the link's poll can run
-  // late while a packet already waits in the socket, a miss the arrival
-  // times taken after the read cannot show.
-  EXPECT_LE(int64_t(n.missed), g.misses + 2 + int64_t(n.packets / 200));
-  EXPECT_EQ(link.status().link_lost, g.max_run >= lp.timing.missed_limit);
+  // Up to the last packet the link's count is exactly what the arrivals imply (the same rule on
+  // the same timestamps); after it only the tail until the controller process has exited (slow
+  // under sanitizers) adds misses.
+  EXPECT_EQ(int64_t(br.missed_at_last_cycle), g.misses);
+  EXPECT_GE(n.missed, br.missed_at_last_cycle);
+  EXPECT_EQ(br.lost_at_last_cycle, g.max_run >= lp.timing.missed_limit);
 }
 
 namespace {
@@ -358,10 +361,11 @@ InjectResult run_injected(const char* name, int64_t drop_at, int drop_count, int
   if (res.gaps.inject_gap_ns == 0) res.gaps.inject_gap_ns = max_gap;
   std::printf("[%s] injection gap %.2f ms, %lld misses implied by all observed gaps, largest run %lld\n", name,
               double(res.gaps.inject_gap_ns) * 1e-6, (long long)res.gaps.misses, (long long)res.gaps.max_run);
-  // The timer agrees with the arrivals it saw, whatever the host's scheduling did.
-  EXPECT_GE(int64_t(link.status().n.missed), res.gaps.misses);
-  EXPECT_LE(int64_t(link.status().n.missed), res.gaps.misses + 2);
-  EXPECT_EQ(link.status().link_lost, res.gaps.max_run >= lp.timing.missed_limit);
+  // The timer agrees with the arrivals it saw, whatever the host's scheduling did (up to the
+  // last packet; the tail until the controller thread has finished may add more).
+  EXPECT_EQ(int64_t(br.missed_at_last_cycle), res.gaps.misses);
+  EXPECT_GE(link.status().n.missed, br.missed_at_last_cycle);
+  EXPECT_EQ(br.lost_at_last_cycle, res.gaps.max_run >= lp.timing.missed_limit);
   EXPECT_TRUE(err.empty()) << err;
   print_box(name, link);
   std::printf("[%s] controller: packets_sent=%llu replies=%llu missing=%llu late=%llu dropped=%llu delayed=%llu "
