@@ -11,6 +11,7 @@
 #pragma once
 #include <pthread.h>
 #include <sched.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <chrono>
@@ -34,6 +35,7 @@ struct DrainParams {
   DrainMode mode = DrainMode::drop;  ///< full-ring behaviour of push()
   int64_t idle_sleep_ns = 1000000;   ///< sleep when the ring is empty, ns (> 0; 1 ms)
   int cpu = -1;                      ///< CPU the drain thread is pinned to (-1: leave as inherited)
+  int avoid_cpu = -1;                ///< with cpu -1: CPU taken off the inherited set (the executive's), -1 = none
 };
 
 /// Owns an SpscRing<T, Cap> and the thread that drains it.
@@ -54,7 +56,8 @@ class DrainThread {
 
   /// Starts the thread (once; false if already started or stopped). The
   /// thread puts itself under SCHED_OTHER (it may inherit SCHED_FIFO from
-  /// its creator) and pins itself to p.cpu if >= 0.
+  /// its creator) and pins itself to p.cpu if >= 0, else to every online
+  /// CPU but p.avoid_cpu (if >= 0 and another CPU is online).
   bool start() {
     if (started_) return false;
     started_ = true;
@@ -104,6 +107,16 @@ class DrainThread {
       CPU_ZERO(&set);
       CPU_SET(p_.cpu, &set);
       pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+    } else if (p_.avoid_cpu >= 0 && p_.avoid_cpu < CPU_SETSIZE) {
+      // Off the executive's CPU: a non-real-time thread waking there (or in a
+      // system call there) delays the executive's wake-up on a kernel without
+      // full preemption.
+      const long n = sysconf(_SC_NPROCESSORS_ONLN);
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      for (long c = 0; c < n && c < CPU_SETSIZE; ++c)
+        if (c != p_.avoid_cpu) CPU_SET(int(c), &set);
+      if (CPU_COUNT(&set) > 0) pthread_setaffinity_np(pthread_self(), sizeof set, &set);
     }
     T rec{};
     unsigned empty_polls = 0;

@@ -274,6 +274,7 @@ struct Outputs {
             std::string* err) {
     DrainParams dp;
     dp.mode = virtual_clock ? DrainMode::block : DrainMode::drop;
+    if (!virtual_clock) dp.avoid_cpu = int(cfg.rt.cpu);  // file writing stays off the executive's CPU
     if (!o.log.empty()) {
       log = std::make_unique<LogWriter>();
       if (!log->open(o.log, rotate ? cfg.log.max_bytes : 0, cfg.log.keep, !virtual_clock, err)) return false;

@@ -141,7 +141,7 @@ void print_lateness(const RtPacer& p) {
 
 // The box on the sim board on the real clock.
 int run_box(long seconds, const std::string& config_path, const std::string& scenario_path, bool hist,
-            bool lockstep, std::atomic<bool>& stop) {
+            bool lockstep, int rt_cpu, std::atomic<bool>& stop) {
   Config cfg;
   Diagnostics d;
   if (!load_config(config_path, cfg, d)) {
@@ -167,7 +167,9 @@ int run_box(long seconds, const std::string& config_path, const std::string& sce
     return 2;
   }
   // The log ring of `wtp run` (drop mode) with a drain thread that discards the rows.
-  DrainThread<CycleRecord, 8192> log([](const CycleRecord&) {});
+  DrainParams dp;
+  dp.avoid_cpu = rt_cpu;  // created after the RT set-up: off the executive's CPU, as in `wtp run`
+  DrainThread<CycleRecord, 8192> log([](const CycleRecord&) {}, nullptr, nullptr, dp);
   log.start();
   BoxSinks sinks;
   sinks.record = [](void* c, const CycleRecord& r) { return static_cast<DrainThread<CycleRecord, 8192>*>(c)->push(r); };
@@ -259,7 +261,7 @@ int main(int argc, char** argv) {
   rt.apply(rp);
   rt.print(stdout);
 
-  if (box) return run_box(seconds, config, scenario, hist, lockstep, stop);
+  if (box) return run_box(seconds, config, scenario, hist, lockstep, static_cast<int>(cpu), stop);
 
   Empty ctx;
   RealClock clock;

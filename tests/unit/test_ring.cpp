@@ -2,6 +2,10 @@
 // producer/consumer pair over 10^6 items, flush on stop, drop and block modes.
 #include <gtest/gtest.h>
 
+#include <pthread.h>
+#include <sched.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <cstdint>
 #include <thread>
@@ -176,3 +180,35 @@ TEST(Drain, IdleHookRunsAfterBatches) {
 }
 
 }  // namespace
+
+// The drain thread takes itself off the executive's CPU (avoid_cpu) when it
+// would otherwise inherit it, and keeps every other CPU it may use.
+TEST(Drain, AvoidCpuTakesTheExecutiveCpuOffTheDrainThread) {
+  const long n = sysconf(_SC_NPROCESSORS_ONLN);
+  ASSERT_GE(n, 1);
+  std::atomic<int> count{-1}, has0{-1};
+  DrainParams p;
+  p.avoid_cpu = 0;
+  DrainThread<int, 16> d(
+      [&](const int&) {
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        if (pthread_getaffinity_np(pthread_self(), sizeof set, &set) == 0) {
+          count = CPU_COUNT(&set);
+          has0 = CPU_ISSET(0, &set) ? 1 : 0;
+        }
+      },
+      nullptr, nullptr, p);
+  ASSERT_TRUE(d.start());
+  ASSERT_TRUE(d.push(1));
+  d.stop();
+  cpu_set_t mine;
+  CPU_ZERO(&mine);
+  ASSERT_EQ(pthread_getaffinity_np(pthread_self(), sizeof mine, &mine), 0);
+  if (n >= 2 && CPU_COUNT(&mine) >= 2 && CPU_ISSET(0, &mine)) {
+    EXPECT_EQ(has0.load(), 0);                       // off CPU 0
+    EXPECT_EQ(count.load(), CPU_COUNT(&mine) - 1);   // on all the others it had
+  } else {
+    EXPECT_EQ(count.load(), CPU_COUNT(&mine));       // nothing else to go to: left as inherited
+  }
+}
