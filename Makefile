@@ -104,17 +104,19 @@ rt-check: deps
 	@bash scripts/rt-check.sh $(BUILD) 30 80 1 5
 
 # The whole unit + integration suite under AddressSanitizer and UBSan
-# (the allocation-counting suite test_zero_alloc is left out: it interposes malloc);
+# (left out: the allocation-counting suites test_zero_alloc and test_kin_alloc,
+# which interpose malloc, and test_instruction_budget, which runs callgrind on the -O2 build);
 # the command-line tests run the sanitized build/asan/wtp and c4g_sim.
 # g++ 12 at -O1 with ASan reports a false maybe-uninitialized inside libstdc++'s
 # <regex>; that one warning is not an error here.
 ASAN_BUILD := $(BUILD)/asan
+ASAN_LEFT_OUT := %/test_zero_alloc %/test_kin_alloc %/test_instruction_budget
 test-asan: deps
 	@$(MAKE) --no-print-directory -j$$(nproc) BUILD=$(ASAN_BUILD) OPT=-O1 \
 	  WARN="$(WARN) -Wno-maybe-uninitialized" \
 	  SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" tests-build
 	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	  WTP_BIN=$(ASAN_BUILD)/wtp WTP_C4G_SIM=$(ASAN_BUILD)/c4g_sim bash scripts/run-tests.sh $(ASAN_BUILD) $(filter-out %/test_zero_alloc,$(UNIT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%) $(INT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%))
+	  WTP_BIN=$(ASAN_BUILD)/wtp WTP_C4G_SIM=$(ASAN_BUILD)/c4g_sim bash scripts/run-tests.sh $(ASAN_BUILD) $(filter-out $(ASAN_LEFT_OUT),$(UNIT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%) $(INT_BIN:$(BUILD)/%=$(ASAN_BUILD)/%))
 
 # libFuzzer targets tests/fuzz/fuzz_*.cpp (clang++-14, ASan + UBSan), built with the library
 # sources into build/fuzz/ and run FUZZ_SECONDS each on tests/fuzz/corpus/<target>/; exits

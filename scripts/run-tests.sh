@@ -7,15 +7,19 @@ build=$1; shift
 passed=0; failed=0; crashed=0
 mkdir -p "$build/test-logs"
 run_gtest() {
-  local bin=$1 name log rc p f
+  local bin=$1 name log rc p f s
   name=$(basename "$bin"); log="$build/test-logs/$name.log"
   "$bin" --gtest_color=no >"$log" 2>&1; rc=$?
   p=$(grep -Eo '^\[  PASSED  \] [0-9]+' "$log" | grep -Eo '[0-9]+$' || echo 0)
   f=$(grep -Eo '^\[  FAILED  \] [0-9]+ test' "$log" | grep -Eo '[0-9]+' || echo 0)
-  [[ -z "$p" ]] && p=0; [[ -z "$f" ]] && f=0
+  s=$(grep -Eo '^\[  SKIPPED \] [0-9]+' "$log" | grep -Eo '[0-9]+$' || echo 0)
+  [[ -z "$p" ]] && p=0; [[ -z "$f" ]] && f=0; [[ -z "$s" ]] && s=0
   if [[ $rc -ne 0 && $f -eq 0 ]]; then f=1; crashed=$((crashed+1)); fi
+  if [[ $p -eq 0 && $f -eq 0 ]]; then f=1; fi  # a suite that ran nothing proves nothing
   passed=$((passed+p)); failed=$((failed+f))
-  printf '%-40s %4d passed %3d failed%s\n' "$name" "$p" "$f" "$([[ $rc -ne 0 ]] && echo "  (see $log)")"
+  printf '%-40s %4d passed %3d failed%s%s\n' "$name" "$p" "$f" "$([[ $s -gt 0 ]] && echo "  $s skipped")" \
+    "$([[ $rc -ne 0 || $f -gt 0 ]] && echo "  (see $log)")"
+  [[ $s -gt 0 ]] && grep -E '^\[  SKIPPED \] [A-Za-z]' "$log" | head -5
   [[ $rc -ne 0 ]] && grep -E '^\[  FAILED  \]|Failure|error' "$log" | head -20
 }
 run_py() {

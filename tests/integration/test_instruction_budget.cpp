@@ -62,10 +62,10 @@ TEST(InstructionBudget, DISABLED_Driver) {
 }
 
 TEST(InstructionBudget, MajorFrameWithinCommittedBudget) {
-#if defined(__SANITIZE_ADDRESS__)
-  GTEST_SKIP() << "sanitizer build: valgrind cannot run it, and the budget is for the -O2 build";
-#endif
-  if (std::system("valgrind --version >/dev/null 2>&1") != 0) GTEST_SKIP() << "valgrind not installed";
+  // (Not run by make test-asan: valgrind cannot run a sanitized binary, and the
+  // budget is the -O2 build's.)
+  ASSERT_EQ(std::system("valgrind --version >/dev/null 2>&1"), 0)
+      << "valgrind not installed (scripts/install-deps.sh installs it)";
   const std::string budget_text = slurp("tests/bench/budget.json");
   double budget = 0, tolerance = 0.10;
   ASSERT_TRUE(json_number(budget_text, "instructions_per_major_frame", budget))

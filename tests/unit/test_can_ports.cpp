@@ -171,22 +171,27 @@ TEST(UdpCanPort, ReceivesRecordsAndAnswersTheLastPeer) {
   EXPECT_EQ(port.status().tx_frames, 2u);
 }
 
-TEST(SocketCanPort, OpenFailsWithAClearMessageWithoutAfCan) {
+// Without AF_CAN (this development host) the socket cannot be made; with it
+// (the box, the emulated target) an interface that does not exist is refused.
+// Either way: a clear message naming the interface, and a port that stays closed.
+TEST(SocketCanPort, OpenFailsWithAClearMessage) {
   const int probe = ::socket(PF_CAN, SOCK_RAW, 1 /* CAN_RAW */);
-  if (probe >= 0) {
-    ::close(probe);
-    GTEST_SKIP() << "this kernel has AF_CAN (tested on vcan0 by the target test)";
-  }
+  const bool have_af_can = probe >= 0;
+  if (probe >= 0) ::close(probe);
   SocketCanPort port;
   SocketCanOptions o;
-  o.interface = "vcan0";
+  o.interface = have_af_can ? "wtpnone0" : "vcan0";
   char err[256] = {};
   EXPECT_FALSE(port.open(o, err, sizeof err));
   EXPECT_FALSE(port.is_open());
   const std::string e = err;
-  EXPECT_NE(e.find("socketcan vcan0"), std::string::npos) << e;
-  EXPECT_NE(e.find("PF_CAN"), std::string::npos) << e;
-  EXPECT_NE(e.find("no SocketCAN"), std::string::npos) << e;
+  EXPECT_NE(e.find(std::string("socketcan ") + o.interface), std::string::npos) << e;
+  if (have_af_can) {
+    EXPECT_NE(e.find("no such CAN interface"), std::string::npos) << e;
+  } else {
+    EXPECT_NE(e.find("PF_CAN"), std::string::npos) << e;
+    EXPECT_NE(e.find("no SocketCAN"), std::string::npos) << e;
+  }
   CanFrame out[2];
   EXPECT_EQ(port.receive(out, 2), 0);
   EXPECT_FALSE(port.send(make(0x710, 1, 0)));

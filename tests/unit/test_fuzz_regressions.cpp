@@ -166,15 +166,14 @@ TEST(FuzzSeeds, EverySeedPassesItsHarness) {
       ++seen;
     }
   }
-  if (seen == 0) GTEST_SKIP() << "tests/fuzz/corpus not found from " << repo_dir();
-  EXPECT_GE(seen, 8);
+  EXPECT_GE(seen, 8) << "tests/fuzz/corpus/<target>/ not found from " << repo_dir();
 }
 
 // The valid YAML seeds load without a single error (so the fuzzer starts from accepted files).
 TEST(FuzzSeeds, YamlSeedsAreValidFiles) {
   const std::string root = repo_dir() + "/tests/fuzz/corpus/";
   const std::vector<std::string> cfgs = files_in(root + "config");
-  if (cfgs.empty()) GTEST_SKIP() << "tests/fuzz/corpus not found";
+  ASSERT_FALSE(cfgs.empty()) << root << "config: no seeds found";
   for (const std::string& f : cfgs) {
     wtp::Config c;
     wtp::Diagnostics d;
@@ -206,7 +205,7 @@ TEST(FuzzSeeds, YamlSeedsAreValidFiles) {
 // The binary C4G seeds are real exchanges: replayed through a link, the start-up completes.
 TEST(FuzzSeeds, C4gLinkSeedReachesTheCycle) {
   const std::vector<uint8_t> b = read_bytes(repo_dir() + "/tests/fuzz/corpus/c4g_link/startup_cycles");
-  if (b.empty()) GTEST_SKIP() << "seed not found";
+  ASSERT_FALSE(b.empty()) << "tests/fuzz/corpus/c4g_link/startup_cycles: seed not found";
   Bytes in{b.data(), b.size()};
   wtp::C4gLink link;
   uint8_t rep[wtp::c4g::kMaxPacketBytes];

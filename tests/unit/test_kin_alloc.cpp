@@ -1,6 +1,6 @@
 // The kinematics never touch the heap: malloc is counted around every public call
 // (singular and limit cases included, where the SVD and the reduced solves run).
-// Under AddressSanitizer the sanitizer owns malloc: the check is skipped there.
+// Under AddressSanitizer the sanitizer owns malloc: make test-asan leaves this suite out.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -44,7 +44,7 @@ using namespace wtp::kin;
 
 TEST(KinAlloc, NoHeapInAnyCall) {
 #if !WTP_KIN_COUNT_MALLOC
-  GTEST_SKIP() << "malloc owned by the sanitizer";
+  FAIL() << "malloc is owned by the sanitizer in this build: not a build this suite can run in";
 #else
   const IkParams p;
   const KinParams& kp = p.kin;
