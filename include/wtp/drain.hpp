@@ -56,8 +56,8 @@ class DrainThread {
 
   /// Starts the thread (once; false if already started or stopped). The
   /// thread puts itself under SCHED_OTHER (it may inherit SCHED_FIFO from
-  /// its creator) and pins itself to p.cpu if >= 0, else to every online
-  /// CPU but p.avoid_cpu (if >= 0 and another CPU is online).
+  /// its creator) and pins itself to p.cpu if >= 0, else takes p.avoid_cpu
+  /// (if >= 0) off its CPUs (see loop()).
   bool start() {
     if (started_) return false;
     started_ = true;
@@ -108,14 +108,20 @@ class DrainThread {
       CPU_SET(p_.cpu, &set);
       pthread_setaffinity_np(pthread_self(), sizeof set, &set);
     } else if (p_.avoid_cpu >= 0 && p_.avoid_cpu < CPU_SETSIZE) {
-      // Off the executive's CPU: a non-real-time thread waking there (or in a
-      // system call there) delays the executive's wake-up on a kernel without
-      // full preemption.
-      const long n = sysconf(_SC_NPROCESSORS_ONLN);
+      // Off the executive's CPU: a non-real-time thread running there (or in
+      // a system call there) delays the executive's wake-up on a kernel
+      // without full preemption. The inherited CPUs but that one; when that
+      // one is all it inherited (created after the executive was pinned),
+      // every other online CPU.
       cpu_set_t set;
       CPU_ZERO(&set);
-      for (long c = 0; c < n && c < CPU_SETSIZE; ++c)
-        if (c != p_.avoid_cpu) CPU_SET(int(c), &set);
+      if (pthread_getaffinity_np(pthread_self(), sizeof set, &set) != 0) CPU_ZERO(&set);
+      CPU_CLR(p_.avoid_cpu, &set);
+      if (CPU_COUNT(&set) == 0) {
+        const long n = sysconf(_SC_NPROCESSORS_ONLN);
+        for (long c = 0; c < n && c < CPU_SETSIZE; ++c)
+          if (c != p_.avoid_cpu) CPU_SET(int(c), &set);
+      }
       if (CPU_COUNT(&set) > 0) pthread_setaffinity_np(pthread_self(), sizeof set, &set);
     }
     T rec{};

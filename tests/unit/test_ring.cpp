@@ -205,10 +205,59 @@ TEST(Drain, AvoidCpuTakesTheExecutiveCpuOffTheDrainThread) {
   cpu_set_t mine;
   CPU_ZERO(&mine);
   ASSERT_EQ(pthread_getaffinity_np(pthread_self(), sizeof mine, &mine), 0);
-  if (n >= 2 && CPU_COUNT(&mine) >= 2 && CPU_ISSET(0, &mine)) {
-    EXPECT_EQ(has0.load(), 0);                       // off CPU 0
-    EXPECT_EQ(count.load(), CPU_COUNT(&mine) - 1);   // on all the others it had
+  cpu_set_t others = mine;
+  CPU_CLR(0, &others);
+  if (CPU_COUNT(&others) > 0) {
+    EXPECT_EQ(has0.load(), 0);                           // off CPU 0
+    EXPECT_EQ(count.load(), CPU_COUNT(&others));         // on every other CPU it inherited
+  } else if (n >= 2) {
+    EXPECT_GE(count.load(), 1);                          // only CPU 0 inherited: moved if the host lets it
   } else {
-    EXPECT_EQ(count.load(), CPU_COUNT(&mine));       // nothing else to go to: left as inherited
+    EXPECT_EQ(count.load(), 1);                          // a single CPU: nothing else to go to
+    EXPECT_EQ(has0.load(), 1);
   }
+}
+
+// Created by a thread already pinned to the executive's CPU (exec_latency
+// starts its log drain after the real-time set-up): the drain thread moves to
+// the other online CPUs.
+TEST(Drain, AvoidCpuLeavesTheCpuItsCreatorIsPinnedTo) {
+  const long n = sysconf(_SC_NPROCESSORS_ONLN);
+  cpu_set_t mine;
+  CPU_ZERO(&mine);
+  ASSERT_EQ(pthread_getaffinity_np(pthread_self(), sizeof mine, &mine), 0);
+  const int rt_cpu = CPU_ISSET(1, &mine) ? 1 : 0;  // a CPU this process may use
+  bool pinned = false;
+  std::atomic<int> has_rt{-1}, count{-1};
+  std::thread creator([&] {
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(rt_cpu, &one);
+    pinned = pthread_setaffinity_np(pthread_self(), sizeof one, &one) == 0;
+    DrainParams p;
+    p.avoid_cpu = rt_cpu;
+    DrainThread<int, 16> d(
+        [&](const int&) {
+          cpu_set_t set;
+          CPU_ZERO(&set);
+          if (pthread_getaffinity_np(pthread_self(), sizeof set, &set) == 0) {
+            count = CPU_COUNT(&set);
+            has_rt = CPU_ISSET(rt_cpu, &set) ? 1 : 0;
+          }
+        },
+        nullptr, nullptr, p);
+    d.start();
+    d.push(1);
+    d.stop();
+  });
+  creator.join();
+  ASSERT_TRUE(pinned);
+  ASSERT_GE(count.load(), 1);
+  cpu_set_t others = mine;
+  CPU_CLR(rt_cpu, &others);
+  if (CPU_COUNT(&others) > 0) {
+    EXPECT_EQ(has_rt.load(), 0);  // moved off the creator's (the executive's) CPU
+  } else if (n == 1) {
+    EXPECT_EQ(has_rt.load(), 1);  // the only CPU there is
+  }  // else (this process restricted to one CPU of several): moved where the host lets it, count >= 1
 }
