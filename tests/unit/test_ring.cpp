@@ -181,40 +181,59 @@ TEST(Drain, IdleHookRunsAfterBatches) {
 
 }  // namespace
 
-// The drain thread takes itself off the executive's CPU (avoid_cpu) when it
-// would otherwise inherit it, and keeps every other CPU it may use.
-TEST(Drain, AvoidCpuTakesTheExecutiveCpuOffTheDrainThread) {
-  const long n = sysconf(_SC_NPROCESSORS_ONLN);
-  ASSERT_GE(n, 1);
-  std::atomic<int> count{-1}, has0{-1};
+namespace {
+
+// What a drain thread started here with avoid_cpu sees of its own CPU set:
+// the number of CPUs, and whether `probe` is among them (-1: not seen).
+struct SeenAffinity {
+  int count = -1;
+  int has_probe = -1;
+};
+SeenAffinity drain_affinity(int avoid_cpu, int probe) {
+  std::atomic<int> count{-1}, has{-1};
   DrainParams p;
-  p.avoid_cpu = 0;
+  p.avoid_cpu = avoid_cpu;
   DrainThread<int, 16> d(
       [&](const int&) {
         cpu_set_t set;
         CPU_ZERO(&set);
         if (pthread_getaffinity_np(pthread_self(), sizeof set, &set) == 0) {
           count = CPU_COUNT(&set);
-          has0 = CPU_ISSET(0, &set) ? 1 : 0;
+          has = CPU_ISSET(probe, &set) ? 1 : 0;
         }
       },
       nullptr, nullptr, p);
-  ASSERT_TRUE(d.start());
-  ASSERT_TRUE(d.push(1));
+  d.start();
+  d.push(1);
   d.stop();
+  return SeenAffinity{count.load(), has.load()};
+}
+
+cpu_set_t own_affinity() {
   cpu_set_t mine;
   CPU_ZERO(&mine);
-  ASSERT_EQ(pthread_getaffinity_np(pthread_self(), sizeof mine, &mine), 0);
-  cpu_set_t others = mine;
+  EXPECT_EQ(pthread_getaffinity_np(pthread_self(), sizeof mine, &mine), 0);
+  return mine;
+}
+
+}  // namespace
+
+// The drain thread takes itself off the executive's CPU (avoid_cpu) when it
+// would otherwise inherit it, and keeps every other CPU it may use.
+TEST(Drain, AvoidCpuTakesTheExecutiveCpuOffTheDrainThread) {
+  const long n = sysconf(_SC_NPROCESSORS_ONLN);
+  ASSERT_GE(n, 1);
+  const SeenAffinity seen = drain_affinity(0, 0);
+  cpu_set_t others = own_affinity();
   CPU_CLR(0, &others);
   if (CPU_COUNT(&others) > 0) {
-    EXPECT_EQ(has0.load(), 0);                           // off CPU 0
-    EXPECT_EQ(count.load(), CPU_COUNT(&others));         // on every other CPU it inherited
+    EXPECT_EQ(seen.has_probe, 0);                  // off CPU 0
+    EXPECT_EQ(seen.count, CPU_COUNT(&others));     // on every other CPU it inherited
   } else if (n >= 2) {
-    EXPECT_GE(count.load(), 1);                          // only CPU 0 inherited: moved if the host lets it
+    EXPECT_GE(seen.count, 1);                      // only CPU 0 inherited: moved if the host lets it
   } else {
-    EXPECT_EQ(count.load(), 1);                          // a single CPU: nothing else to go to
-    EXPECT_EQ(has0.load(), 1);
+    EXPECT_EQ(seen.count, 1);                      // a single CPU: nothing else to go to
+    EXPECT_EQ(seen.has_probe, 1);
   }
 }
 
@@ -223,41 +242,25 @@ TEST(Drain, AvoidCpuTakesTheExecutiveCpuOffTheDrainThread) {
 // the other online CPUs.
 TEST(Drain, AvoidCpuLeavesTheCpuItsCreatorIsPinnedTo) {
   const long n = sysconf(_SC_NPROCESSORS_ONLN);
-  cpu_set_t mine;
-  CPU_ZERO(&mine);
-  ASSERT_EQ(pthread_getaffinity_np(pthread_self(), sizeof mine, &mine), 0);
+  const cpu_set_t mine = own_affinity();
   const int rt_cpu = CPU_ISSET(1, &mine) ? 1 : 0;  // a CPU this process may use
   bool pinned = false;
-  std::atomic<int> has_rt{-1}, count{-1};
+  SeenAffinity seen;
   std::thread creator([&] {
     cpu_set_t one;
     CPU_ZERO(&one);
     CPU_SET(rt_cpu, &one);
     pinned = pthread_setaffinity_np(pthread_self(), sizeof one, &one) == 0;
-    DrainParams p;
-    p.avoid_cpu = rt_cpu;
-    DrainThread<int, 16> d(
-        [&](const int&) {
-          cpu_set_t set;
-          CPU_ZERO(&set);
-          if (pthread_getaffinity_np(pthread_self(), sizeof set, &set) == 0) {
-            count = CPU_COUNT(&set);
-            has_rt = CPU_ISSET(rt_cpu, &set) ? 1 : 0;
-          }
-        },
-        nullptr, nullptr, p);
-    d.start();
-    d.push(1);
-    d.stop();
+    seen = drain_affinity(rt_cpu, rt_cpu);
   });
   creator.join();
   ASSERT_TRUE(pinned);
-  ASSERT_GE(count.load(), 1);
+  ASSERT_GE(seen.count, 1);
   cpu_set_t others = mine;
   CPU_CLR(rt_cpu, &others);
   if (CPU_COUNT(&others) > 0) {
-    EXPECT_EQ(has_rt.load(), 0);  // moved off the creator's (the executive's) CPU
+    EXPECT_EQ(seen.has_probe, 0);  // moved off the creator's (the executive's) CPU
   } else if (n == 1) {
-    EXPECT_EQ(has_rt.load(), 1);  // the only CPU there is
+    EXPECT_EQ(seen.has_probe, 1);  // the only CPU there is
   }  // else (this process restricted to one CPU of several): moved where the host lets it, count >= 1
 }
