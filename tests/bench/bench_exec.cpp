@@ -39,9 +39,11 @@ void BM_ExecRunMinor(benchmark::State& st) {
 }
 BENCHMARK(BM_ExecRunMinor);
 
-void BM_ExecRunMajor(benchmark::State& st) {
+// One major frame per iteration on clock Clock (the real clock's reads, or the virtual one's).
+template <class Clock>
+void BM_ExecRunMajorOn(benchmark::State& st) {
   Ctx c;
-  RealClock clk;
+  Clock clk;
   Executive ex(kTable, c, clk);
   int64_t t = 0;
   for (auto _ : st) {
@@ -50,19 +52,9 @@ void BM_ExecRunMajor(benchmark::State& st) {
   }
   benchmark::DoNotOptimize(c.n);
 }
+void BM_ExecRunMajor(benchmark::State& st) { BM_ExecRunMajorOn<RealClock>(st); }
 BENCHMARK(BM_ExecRunMajor);
-
-void BM_ExecRunMajorVirtual(benchmark::State& st) {
-  Ctx c;
-  VirtualClock clk;
-  Executive ex(kTable, c, clk);
-  int64_t t = 0;
-  for (auto _ : st) {
-    ex.run_major(t);
-    t += kMajorNs;
-  }
-  benchmark::DoNotOptimize(c.n);
-}
+void BM_ExecRunMajorVirtual(benchmark::State& st) { BM_ExecRunMajorOn<VirtualClock>(st); }
 BENCHMARK(BM_ExecRunMajorVirtual);
 
 void BM_RealClockNow(benchmark::State& st) {

@@ -168,6 +168,24 @@ BoxRun run_box(C4gUdpPort& port, C4gLink& link, const std::function<bool()>& don
   return r;
 }
 
+// The simulated controller in a thread of this process for duration_s,
+// against run_box(); returns the box's run, the controller's error in err.
+BoxRun run_box_against_thread(C4gUdpPort& port, C4gLink& link, C4gSimController& sim, double duration_s,
+                              double timeout_s, std::string& err) {
+  C4gSimUdpOptions o;
+  o.box_port = port.local_port();
+  o.duration_s = duration_s;
+  o.rt_priority = kRtPriority;
+  std::atomic<bool> fin{false};
+  std::thread th([&] {
+    run_c4g_sim_udp(sim, o, err, nullptr);
+    fin = true;
+  });
+  BoxRun br = run_box(port, link, [&] { return fin.load(); }, timeout_s);
+  th.join();
+  return br;
+}
+
 bool open_box(C4gUdpPort& port) {
   C4gUdpParams p;
   p.bind = "127.0.0.1";
@@ -260,18 +278,8 @@ TEST(C4gUdp, TenSecondsRealTimeAgainstSeparateController) {
   } else {
     std::printf("[10s] controller: %s not built, running it in a thread\n", bin.c_str());
     C4gSimController sim(file_config());
-    C4gSimUdpOptions o;
-    o.box_port = port.local_port();
-    o.duration_s = duration;
-    o.rt_priority = kRtPriority;
-    std::atomic<bool> fin{false};
     std::string err;
-    std::thread th([&] {
-      run_c4g_sim_udp(sim, o, err, nullptr);
-      fin = true;
-    });
-    br = run_box(port, link, [&] { return fin.load(); }, duration + 3.0);
-    th.join();
+    br = run_box_against_thread(port, link, sim, duration, duration + 3.0, err);
     ASSERT_TRUE(err.empty()) << err;
     st = parse_stats(format_c4g_sim_stats(sim.stats()));
   }
@@ -342,18 +350,8 @@ InjectResult run_injected(const char* name, int64_t drop_at, int drop_count, int
   cfg.faults.delay_at = delay_at;
   cfg.faults.delay_ms = delay_ms;
   C4gSimController sim(cfg);
-  C4gSimUdpOptions o;
-  o.box_port = port.local_port();
-  o.duration_s = duration_s;
-  o.rt_priority = kRtPriority;
-  std::atomic<bool> fin{false};
   std::string err;
-  std::thread th([&] {
-    run_c4g_sim_udp(sim, o, err, nullptr);
-    fin = true;
-  });
-  const BoxRun br = run_box(port, link, [&] { return fin.load(); }, duration_s + 2.0);
-  th.join();
+  const BoxRun br = run_box_against_thread(port, link, sim, duration_s, duration_s + 2.0, err);
   res.gaps = summarize(br, lp.timing);
   res.missed_limit = lp.timing.missed_limit;
   int64_t max_gap = 0;

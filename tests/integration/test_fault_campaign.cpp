@@ -56,6 +56,31 @@ TEST(FaultCampaign, GeneratedScenariosAreValidScenarioFiles) {
     }
 }
 
+namespace {
+
+// 1.2 s at rest (the paper's start pose, enabling device released) with one
+// fault injected: the first log time at which `fault` is reported, -1 if never.
+double first_report_s(const Config& cfg, const FaultInjection& f, Fault fault) {
+  Scenario sc;
+  sc.duration = 1.2;
+  sc.initial_joints << 0, 0.0622, -2.0853, 0, 0.9941, 0;
+  sc.noise.force = 0.05;
+  sc.noise.torque = 0.002;
+  sc.enabling.push_back({0.0, Enable::released});
+  sc.faults.push_back(f);
+  testsupport::SimRig rig;
+  std::string err;
+  const bool ok = rig.init(cfg, sc, 1, nullptr, &err);
+  EXPECT_TRUE(ok) << err;
+  if (!ok) return -1;
+  rig.run();
+  for (const CycleRecord& r : rig.records())
+    if (r.faults & fault_bit(fault)) return r.t;
+  return -1;
+}
+
+}  // namespace
+
 // A sensor gap of more than sensor.missing_limit consecutive 10 kHz slots is
 // `sensor_read`, also when the stream comes back just before the 500 Hz
 // health check runs (found by the campaign: case sensor_disconnect/playback,
@@ -65,23 +90,11 @@ TEST(FaultCampaign, SensorGapEndingJustBeforeAControlCycleIsReported) {
   std::string err;
   ASSERT_TRUE(campaign::campaign_config("config/cell.yaml", cfg, &err)) << err;
   ASSERT_EQ(cfg.sensor.missing_limit, 50);
-  Scenario sc;
-  sc.duration = 1.2;
-  sc.initial_joints << 0, 0.0622, -2.0853, 0, 0.9941, 0;
-  sc.noise.force = 0.05;
-  sc.noise.torque = 0.002;
-  sc.enabling.push_back({0.0, Enable::released});
   FaultInjection f;
   f.kind = FaultKind::sensor_disconnect;
   f.t = 1.00005;        // first slot without a scan: 1.0001 s
   f.duration = 0.0059;  // last one: 1.0059 s; 59 consecutive empty slots, the scan of 1.0060 s arrives
-  sc.faults.push_back(f);
-  testsupport::SimRig rig;
-  ASSERT_TRUE(rig.init(cfg, sc, 1, nullptr, &err)) << err;
-  rig.run();
-  double t_detect = -1;
-  for (const CycleRecord& r : rig.records())
-    if ((r.faults & fault_bit(Fault::sensor_read)) && t_detect < 0) t_detect = r.t;
+  const double t_detect = first_report_s(cfg, f, Fault::sensor_read);
   // The 50th empty slot is at 1.0050 s: reported by the cycle after it at the latest.
   EXPECT_GE(t_detect, 1.0) << "sensor_read never reported for a 5.9 ms gap (59 empty slots > missing_limit 50)";
   EXPECT_LE(t_detect, 1.0050 + 0.002 + 1e-9);
@@ -96,25 +109,13 @@ TEST(FaultCampaign, OverrunBurstOfAFastSlotBetweenControlCyclesIsReported) {
   std::string err;
   ASSERT_TRUE(campaign::campaign_config("config/cell.yaml", cfg, &err)) << err;
   ASSERT_EQ(cfg.exec.overrun_limit, 3);
-  Scenario sc;
-  sc.duration = 1.2;
-  sc.initial_joints << 0, 0.0622, -2.0853, 0, 0.9941, 0;
-  sc.noise.force = 0.05;
-  sc.noise.torque = 0.002;
-  sc.enabling.push_back({0.0, Enable::released});
   FaultInjection f;
   f.kind = FaultKind::slot_overrun;
   f.slot = "ft_filter";  // 10 kHz, budget 4 us
   f.extra_us = 8;
   f.t = 1.00015;         // runs 1.0002 .. 1.0016 s over budget (15 in a row), 1.0020 s within it again
   f.duration = 0.0015;
-  sc.faults.push_back(f);
-  testsupport::SimRig rig;
-  ASSERT_TRUE(rig.init(cfg, sc, 1, nullptr, &err)) << err;
-  rig.run();
-  double t_detect = -1;
-  for (const CycleRecord& r : rig.records())
-    if ((r.faults & fault_bit(Fault::overrun)) && t_detect < 0) t_detect = r.t;
+  const double t_detect = first_report_s(cfg, f, Fault::overrun);
   // The third consecutive overrun is the run at 1.0004 s: reported by the cycle after it at the latest.
   EXPECT_GE(t_detect, 1.0) << "overrun never reported for 15 consecutive overruns (overrun_limit 3)";
   EXPECT_LE(t_detect, 1.0004 + 0.002 + 1e-9);
