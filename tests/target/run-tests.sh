@@ -338,7 +338,10 @@ wtp_tests() {
   # sanity bound only
   within "$(kv half_period_s "$a")" 0.050 0.0125 || { info "adc: square half period not about 50 ms"; ok=1; }
   [ "$(kv transitions "$a")" -ge 100 ] || { info "adc: fewer than 100 square transitions"; ok=1; }
-  within "$(kv adc1_min "$a")" -1.0 0.05 && within "$(kv adc1_max "$a")" 1.0 0.05 || { info "adc: sawtooth not -1..+1 V"; ok=1; }
+  # the sawtooth's extremes as the 500 Hz rows see them: rows 2 ms apart on a
+  # 2 V / 100 ms ramp are up to 0.04 V short of an extreme, the 1 ms moving
+  # average up to 0.02 V more (and 50 rows per period keep the same phase)
+  within "$(kv adc1_min "$a")" -1.0 0.08 && within "$(kv adc1_max "$a")" 1.0 0.08 || { info "adc: sawtooth not -1..+1 V"; ok=1; }
   within "$(kv adc3_6_max_abs "$a")" 0 0.005 || { info "adc: channels 2..5 not 0 V"; ok=1; }
   if [ $ok = 0 ]; then pass wtp-sensor-comedi-square
   else fail wtp-sensor-comedi-square "adc2 of the run log is not comedi_test's +-1 V / 100 ms square wave"; fi
