@@ -199,6 +199,16 @@ safety:                    # (required)
   stop_time_s: 0.1         # float 0.01..0.5 s (0.1): time allowed to bring the robot to a hold
   max_joint_decel: [20, 20, 20, 35, 45, 45]   # 6 floats (0, 1000] rad/s^2 ([20, 20, 20, 35, 45, 45]): deceleration of a hold
   joint_margin_deg: 2.0    # float 0..90 deg (2): slow-down zone before each joint limit
+  # Edges of guiding (board/robot.md "Edges"): near the arm's reach, the shoulder and wrist singularities
+  # and every joint limit the tool meets a soft wall instead of a fault: in each zone a spring and damper
+  # push it out (force growing with depth), and it comes to rest at the zone's stop line, never past it.
+  edges:                   # (optional)
+    joint_deg: 10          # float (0, 45] deg (10): zone before each joint's stop line (1 deg inside safety.joint_margin_deg)
+    reach_m: 0.025         # float (0, 0.3] m (0.025): zone before the reach stop line (the wrist centre 0.02 m short of full stretch)
+    shoulder_m: 0.10       # float (0, 0.5] m (0.1): zone before the shoulder stop line (the wrist centre 0.15 m from axis 1)
+    wrist_deg: 15          # float (0, 45] deg (15): zone before the wrist stop line (|J5| = 20 deg)
+    stiffness: 2000        # float (0, 20000] N/m (2000): spring of the zones at P: the resisting force grows by this per metre of depth
+    damping: 600           # float 0..5000 N s/m (600): damper of the zones at P, against motion into an edge only
 
 # Guidance modes (absent = one mode `free`, every axis free). README "Guidance modes".
 # The first mode is active at boot, the pendant's `mode` button selects the next (cyclic)

@@ -608,6 +608,11 @@ class Display:
                  (now, pos, pendant.bad_crc, bus.send_errors),
                  " keys: c center, r release, p panic, k record_point, t record_toggle, y play, s stop,"
                  " x reset, b bias, e bad CRC, q quit", ""]
+        state = self.latest.get("WTP_State")
+        if state is not None:
+            # The edge of the arm the operator is pushing against (board/robot.md "Edges").
+            lines += [" state %s  fault %s  edge %s" % (state.get("State", "?"), state.get("Fault", "?"),
+                                                      state.get("Edge", "?")), ""]
         for name in ("Heartbeat", "WTP_State", "WTP_Motion", "WTP_OpForce", "WTP_OpTorque", "WTP_Slot",
                      "WTP_C4gLink", "WTP_CanBus", "WTP_Tool"):
             if name in self.latest:

@@ -117,6 +117,21 @@ void init_modes(const Config& cfg, guidance::ModeSet& set) {
   }
 }
 
+// The edges of guiding (config/keys.md safety.edges): the zones configured, the stop lines the arm's
+// (board/robot.md "Edges"): a joint's 1 deg inside where the inverse kinematics stops it.
+void init_edges(const Config& cfg, const CellParams& cell, guidance::EdgeParams& e) {
+  const EdgesConfig& c = cfg.safety.edges;
+  constexpr double kDeg = kPi / 180.0;
+  e.joint_zone_rad = c.joint_deg * kDeg;
+  e.joint_stop_rad = cell.ik.limit_margin_rad + 1.0 * kDeg;
+  e.reach_zone_m = c.reach_m;
+  e.shoulder_zone_m = c.shoulder_m;
+  e.wrist_zone_rad = c.wrist_deg * kDeg;
+  e.stiffness_npm = c.stiffness;
+  e.damping_nspm = c.damping;
+  guidance::edge_geometry(cell.ik.kin, e);
+}
+
 void init_motion(const Config& cfg, const CellParams& cell, const BoxOptions& opt, MotionParams& p, MotionStage& s) {
   guidance::CycleParams& g = p.guide;
   init_virtual_tool(cfg, cell, g.adm);
@@ -125,6 +140,7 @@ void init_motion(const Config& cfg, const CellParams& cell, const BoxOptions& op
   g.ik = cell.ik;
   g.stability = control::make_stability(cfg.virtual_tool.stability, double(exec::kMajorNs) * 1e-9);
   g.flange_T_P = cell.watched.flange_T_P;
+  init_edges(cfg, cell, g.edges);
   g.max_tcp_speed_mps = cfg.safety.max_tcp_speed;
   g.stop_time_s = cfg.safety.stop_time_s;
   g.exact_reference = opt.exact_reference;

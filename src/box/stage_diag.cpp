@@ -53,6 +53,7 @@ void diag_tx(const DiagInputs& in, int64_t t_ns, DiagStage& s, CanOutbox& out) {
   d.wall_force_n = in.guide.out.wall_force_w_n.norm();
   d.stability_index = in.guide.observer.index;
   d.adapt = in.guide.observer.adapt;
+  d.edge = uint8_t(in.guide.edge);
   d.slot_count = std::min(in.exec.slot_count, kDiagMaxSlots);
   for (int i = 0; i < d.slot_count; ++i) d.slots[size_t(i)] = in.exec.slots[size_t(i)];
   d.c4g = in.link_counters;

@@ -96,6 +96,9 @@ void fill_row(const RecordInputs& in, const control::SentKinematics& k, const To
   r.points = uint16_t(std::min<uint32_t>(in.recorder.points(), 65535));
   r.segment = int16_t(in.play.segment);
   r.mode = g.mode_name;
+  r.edge = guidance::to_string(g.edge);
+  r.edge_depth = g.edge_depth_m;
+  r.edge_force = g.edge_force_n;
   r.override_pct = in.play.override_pct;
   r.stability = g.observer.index;
   r.adapt = g.observer.adapt;

@@ -13,6 +13,7 @@
 
 #include "wtp/can/can.hpp"
 #include "wtp/can/canopen.hpp"
+#include "wtp/guidance/edges.hpp"
 #include "wtp/identify/identify.hpp"
 #include "wtp/safety/safety.hpp"
 #include "wtp/math/types.hpp"
@@ -66,6 +67,12 @@ inline bool values_enable(int i, uint32_t& v, const char*& n) {
   if (i < 0 || i > 3) return false;
   v = static_cast<uint32_t>(i);
   n = to_string(static_cast<Enable>(i));
+  return true;
+}
+inline bool values_edge(int i, uint32_t& v, const char*& n) {
+  if (i < 0 || i >= guidance::kEdgeCount) return false;
+  v = static_cast<uint32_t>(i);
+  n = guidance::to_string(static_cast<guidance::Edge>(i));
   return true;
 }
 inline bool values_can_state(int i, uint32_t& v, const char*& n) {
@@ -123,9 +130,14 @@ inline constexpr SignalDef kFlagsSig[] = {
      "1: slot overruns beyond exec.overrun_limit are the fault overrun (exec.overrun_fault, README Configuration "
      "reference); 0: they are counted and reported only.",
      nullptr}};
-inline constexpr SignalDef kFaultsActiveSig[] = {{"FaultsActive", 0, 32, false, 1, 0,
+inline constexpr SignalDef kFaultsActiveSig[] = {{"FaultsActive", 0, 24, false, 1, 0,
                                                   static_cast<double>((uint64_t(1) << kFaultCount) - 1), "", ALL,
                                                   "Bit i = fault index i active this cycle.", nullptr}};
+inline constexpr SignalDef kEdgeSig[] = {
+    {"Edge", 0, 8, false, 1, 0, guidance::kEdgeCount - 1, "", ALL,
+     "The nearest edge of the arm in whose zone guiding is (board/robot.md Edges): none, joint1..joint6, reach, "
+     "shoulder, wrist.",
+     &values_edge}};
 inline constexpr MappedObject kState[] = {
     {"State", U8, [](const DiagSnapshot& s, int) -> uint32_t { return static_cast<uint8_t>(s.state); },
      WTP_N(kStateSig)},
@@ -139,8 +151,10 @@ inline constexpr MappedObject kState[] = {
     {"Flags (bit 0 motion allowed, 1 hold, 2 stopping, 3 biasing, 4 program loaded, 5 recording, 6 waiting for "
      "the pendant, 7 overrun is a fault)",
      U8, [](const DiagSnapshot& s, int) -> uint32_t { return state_flags(s); }, WTP_N(kFlagsSig)},
-    {"Active faults (bit i = fault index i)", U32,
-     [](const DiagSnapshot& s, int) -> uint32_t { return s.faults_active; }, WTP_N(kFaultsActiveSig)},
+    {"Active faults (bit i = fault index i)", U24,
+     [](const DiagSnapshot& s, int) -> uint32_t { return s.faults_active & 0xFFFFFFu; }, WTP_N(kFaultsActiveSig)},
+    {"Edge of guiding (0 none, 1..6 joint1..joint6, 7 reach, 8 shoulder, 9 wrist)", U8,
+     [](const DiagSnapshot& s, int) -> uint32_t { return sat(s.edge, guidance::kEdgeCount - 1); }, WTP_N(kEdgeSig)},
 };
 
 // ---------------------------------------------------------------- TPDO2 WTP_Motion
@@ -409,6 +423,7 @@ constexpr bool table_ok() {
   return true;
 }
 static_assert(table_ok(), "TPDO table: each frame 1..8 bytes, at most 8 objects, signals inside their objects");
+static_assert(kFaultCount <= 24, "WTP_State carries the active faults in 24 bits");
 static_assert(dlc(0) == 8 && dlc(1) == 8 && dlc(2) == 8 && dlc(3) == 8 && dlc(4) == 6 && dlc(5) == 8 &&
                   dlc(6) == 8 && dlc(7) == 8,
               "TPDO lengths of board/wtp.dbc");

@@ -711,6 +711,10 @@ void print_config_summary(const Config& c, std::ostream& os) try {
      << fmt_num(sf.max_penetration) << " m, stop time " << fmt_num(sf.stop_time_s) << " s, joint margin "
      << fmt_num(sf.joint_margin_deg) << " deg\n";
   os << "  max joint decel " << v6(sf.max_joint_decel) << " rad/s^2\n";
+  const EdgesConfig& ed = sf.edges;
+  os << "  edges: zones joint " << fmt_num(ed.joint_deg) << " deg, reach " << fmt_num(ed.reach_m) << " m, shoulder "
+     << fmt_num(ed.shoulder_m) << " m, wrist " << fmt_num(ed.wrist_deg) << " deg; K " << fmt_num(ed.stiffness)
+     << " N/m, D " << fmt_num(ed.damping) << " N s/m\n";
   os << "guidance modes: " << c.guidance.modes.size() << " (the first at boot; pendant `mode` selects the next)\n";
   for (std::size_t i = 0; i < c.guidance.modes.size(); ++i) {
     const GuidanceModeConfig& m = c.guidance.modes[i];

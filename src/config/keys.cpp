@@ -534,6 +534,32 @@ void stability(T& t) {
                   .at<&Config::virtual_tool, &V::stability, &SS::floor_relax_s>());
 }
 
+void edges(T& t) {
+  using SF = SafetyConfig;
+  using E = EdgesConfig;
+  t.push_back(Key::section("safety.edges").means(
+      "the edges of guiding: zones in front of the arm's reach, its singularities and every joint limit where the "
+      "tool meets a soft wall; absent = these defaults (board/robot.md, \"Edges\")"));
+  t.push_back(Key::number("safety.edges.joint_deg", Range::open_closed(0.0, 45.0)).def(10.0).in("deg")
+                  .means("zone before each joint's stop line (1 deg inside safety.joint_margin_deg)")
+                  .at<&Config::safety, &SF::edges, &E::joint_deg>());
+  t.push_back(Key::number("safety.edges.reach_m", Range::open_closed(0.0, 0.3)).def(0.025).in("m")
+                  .means("zone before the reach stop line (the wrist centre 0.02 m short of full stretch)")
+                  .at<&Config::safety, &SF::edges, &E::reach_m>());
+  t.push_back(Key::number("safety.edges.shoulder_m", Range::open_closed(0.0, 0.5)).def(0.10).in("m")
+                  .means("zone before the shoulder stop line (the wrist centre 0.15 m from axis 1)")
+                  .at<&Config::safety, &SF::edges, &E::shoulder_m>());
+  t.push_back(Key::number("safety.edges.wrist_deg", Range::open_closed(0.0, 45.0)).def(15.0).in("deg")
+                  .means("zone before the wrist stop line (|J5| = 20 deg)")
+                  .at<&Config::safety, &SF::edges, &E::wrist_deg>());
+  t.push_back(Key::number("safety.edges.stiffness", Range::open_closed(0.0, 20000.0)).def(2000.0).in("N/m")
+                  .means("spring of the zones at P: the resisting force grows by this per metre of depth")
+                  .at<&Config::safety, &SF::edges, &E::stiffness>());
+  t.push_back(Key::number("safety.edges.damping", Range::closed(0.0, 5000.0)).def(600.0).in("N s/m")
+                  .means("damper of the zones at P, against motion into an edge only")
+                  .at<&Config::safety, &SF::edges, &E::damping>());
+}
+
 void walls_safety(T& t) {
   t.push_back(Key::list("walls", "list of at most " + std::to_string(control::kMaxWalls) + " walls", readers::walls)
                   .optional().means("soft walls acting on the TCP; absent = none"));
@@ -563,6 +589,7 @@ void walls_safety(T& t) {
                   .in("rad/s^2").means("joint deceleration of a hold").at<&Config::safety, &SF::max_joint_decel>());
   t.push_back(Key::number("safety.joint_margin_deg", Range::closed(0.0, 90.0)).def(2.0).in("deg")
                   .means("slow-down zone before each joint limit").at<&Config::safety, &SF::joint_margin_deg>());
+  edges(t);
 }
 
 void guidance(T& t) {

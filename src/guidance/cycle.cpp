@@ -2,8 +2,9 @@
 // of named phases, each a call of a pure function of control/, kin/ or this
 // module's mode geometry (modes.cpp):
 //   enter the mode -> speed limit -> brake in front of the containment ->
-//   observer factor -> the mode's share of the wrench -> filters (eqs 6-9)
-//   -> hold the locked axes -> exact model -> inverse kinematics.
+//   the edges of the arm (edges.cpp) -> observer factor -> the mode's share
+//   of the wrench and the edges' -> filters (eqs 6-9) -> hold the locked axes
+//   -> hold at the edges -> exact model -> inverse kinematics.
 #include "wtp/control/brake.hpp"
 #include "wtp/guidance/cycle.hpp"
 #include "wtp/control/reference.hpp"
@@ -188,6 +189,23 @@ void constrain(const control::AdmittanceParams& pa, const control::WallSet& wall
   o.contained = contained || guarded;
 }
 
+/// The edges after the filters' step (r0, q0) -> state: pose and twist held under each edge's
+/// braking envelope (inside the free subspace); the outputs follow the final state.
+void hold_at_edges(const control::AdmittanceParams& pa, const control::WallSet& walls, const EdgeSet& es,
+                   const Vec3& r0, const Quat& q0, double dt, CycleState& cs) {
+  control::AdmittanceState& s = cs.tool;
+  if (!hold_edges(es, cs.mode.sub, dt, r0, q0, s.r_P_m, s.q_P, s.v_P_mps, s.w_P_radps)) return;
+  control::AdmittanceOutputs& o = cs.out;
+  const Vec3 fw = o.wall_force_w_n;
+  const double damping = o.damping_nspm, gov = o.governor_scale;
+  const bool contained = o.contained;
+  control::admittance_outputs_from_state(pa, s, walls, o);
+  o.wall_force_w_n = fw;
+  o.damping_nspm = damping;
+  o.governor_scale = gov;
+  o.contained = contained;
+}
+
 /// The exact nonlinear model on the same operator and wall wrench (the
 /// reference of the unconstrained virtual tool: only in a mode that changes nothing).
 void exact_model(const CycleParams& p, bool plain, const Vec3& f, const Vec3& tau, double dt, CycleState& s) {
@@ -223,6 +241,7 @@ void solve_ik(const CycleParams& p, const CycleInputs& in, double dt, CycleState
   ki.target = s.out.flange;
   ki.twist << s.out.v_flange_mps, s.out.w_flange_radps;
   ki.has_target = true;
+  ki.keep_linearisation = s.edges.skip == 0;  // the edges look at it next cycle
   ki.dt_s = dt;
   kin::IkOutputs& ko = s.ik_out;
   kin::ik_step(p.ik, ki, s.ik, ko);
@@ -263,6 +282,13 @@ void step(const CycleParams& p, const CycleInputs& in, double dt, CycleState& s,
   // The filters integrate the free part of the twist only (the ramp adds the rest).
   if (constrained) project_twist(g.sub, s.tool.v_P_mps, s.tool.w_P_radps);
   brake(p, pts, dt, s);
+  // The edges of the arm (reach, singularities, joint limits) at the references being sent.
+  EdgeSet& es = s.edges;
+  find_edges(p.edges, p.ik.kin, s.ik.lin, in.q_prev_rad, p.flange_T_P, dt, es);
+  s.edge = es.nearest;
+  s.edge_depth_m = es.nearest_depth_m;
+  s.edge_force_n = 0.0;
+  if (es.n > 0) brake_into_edges(es, g.sub, dt, s.tool.v_P_mps, s.tool.w_P_radps);
   // The observer may make the virtual tool heavier and more damped (factor >=
   // 1); the mode sets the speed limit of its governor.
   const double k = observe(p, in, dt, s.observer);
@@ -279,11 +305,17 @@ void step(const CycleParams& p, const CycleInputs& in, double dt, CycleState& s,
     ai.force_w_n *= md.scale;
     ai.torque_w_nm *= md.scale;
   }
+  if (es.n > 0) {
+    const double inv_i = pa->inertia_P_kgm2.cwiseInverse().maxCoeff();
+    s.edge_force_n = edge_wrench(p.edges, es, pa->mass_kg, inv_i, dt, s.tool.v_P_mps, s.tool.w_P_radps,
+                                 ai.force_w_n, ai.torque_w_nm);
+  }
   if (constrained) free_wrench(*pa, s.tool, ai.walls, g.sub, dt, ai.force_w_n, ai.torque_w_nm);
   const Vec3 r0 = s.tool.r_P_m;
   const Quat q0 = s.tool.q_P.normalized();
   control::admittance_step(*pa, ai, s.tool, s.out, dt);
   if (constrained && !s.out.non_finite) constrain(*pa, ai.walls, r0, q0, pts, dt, s);
+  if (es.n > 0 && !s.out.non_finite) hold_at_edges(*pa, ai.walls, es, r0, q0, dt, s);
   out.non_finite = s.out.non_finite;
   exact_model(p, !constrained && md.plain(), ai.force_w_n, ai.torque_w_nm, dt, s);
   solve_ik(p, in, dt, s, out);
@@ -299,9 +331,16 @@ void idle(const CycleParams& p, CycleState& s) {
   s.observer.J_age = -1;
   s.observer.index = 0.0;
   s.observer.adapt = 1.0;
+  s.edge = Edge::none;
+  s.edge_force_n = 0.0;
+  s.edge_depth_m = 0.0;
+  s.edges.skip = 0;
 }
 
-void seed(const Joints& q_rad, CycleState& s) { kin::ik_reset(s.ik, q_rad); }
+void seed(const Joints& q_rad, CycleState& s) {
+  kin::ik_reset(s.ik, q_rad);
+  s.edges.skip = 0;
+}
 
 void select_next_mode(const CycleParams& p, CycleState& s) {
   s.mode_index = next_mode(p.modes, s.mode_index);

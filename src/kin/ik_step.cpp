@@ -148,6 +148,7 @@ void ik_reset(IkState& st, const Joints& q_rad) {
   st.valid = all_finite(q_rad);
   if (!st.valid) st.q_last_rad.setZero();
   st.branch = 0;
+  st.lin.valid = false;
 }
 
 namespace {
@@ -316,8 +317,12 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
 
   // 3. Current flange pose, Jacobian, the target and the twist that reaches it in one step.
   const detail::DhTrig trig = detail::make_trig(kp);
-  Mat6 J;
-  const Pose Tc = detail::jacobian(kp, trig, q, Pose::identity(), J);
+  IkLinearisation& lin = st.lin;
+  lin.valid = false;
+  Mat6& J = lin.J;  // kept for the edges of guiding, with the frames' origins they use
+  const bool keep = in.keep_linearisation;
+  const Pose Tc = detail::jacobian(kp, trig, q, Pose::identity(), J, keep ? &lin.shoulder : nullptr,
+                                   keep ? &lin.wrist : nullptr);
   Pose Tt;
   if (!target_pose(in, Tc, Tt)) {
     hold(q, IkStatus::non_finite, st, out);
@@ -325,6 +330,13 @@ void ik_step(const IkParams& p, const IkInputs& in, IkState& st, IkOutputs& out)
   }
   const Vec6 v = pose_error(Tc, Tt) / dt;
   const DampedInverse dls(p, J, out);
+  if (in.keep_linearisation) {
+    lin.valid = true;
+    lin.q_rad = q;
+    lin.flange = Tc;
+    lin.V = dls.es.eigenvectors();
+    lin.sigma2 = dls.ev;
+  }
 
   // 4-5. Damped least squares, closed-form re-anchoring, feed-forward and lag.
   IkResult r = IkResult::ok;

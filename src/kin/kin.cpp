@@ -82,9 +82,12 @@ void fk_frames(const KinParams& kp, const DhTrig& t, const Joints& q, std::array
   }
 }
 
-Pose jacobian(const KinParams& kp, const DhTrig& t, const Joints& q, const Pose& off, Mat6& J) {
+Pose jacobian(const KinParams& kp, const DhTrig& t, const Joints& q, const Pose& off, Mat6& J, Vec3* shoulder,
+              Vec3* wrist) {
   std::array<Pose, 7> f;
   fk_frames(kp, t, q, f);
+  if (shoulder) *shoulder = f[1].p;
+  if (wrist) *wrist = f[4].p;
   const Pose T = f[6] * off;
   for (int i = 0; i < kJoints; ++i) {
     // Joint i+1 turns about z of frame i, through the origin of frame i.

@@ -19,7 +19,9 @@ void apply_dh(Pose& T, double theta, double d, double a, double ca, double sa);
 void apply_dh_cs(Pose& T, double c, double s, double d, double a, double ca, double sa);
 Pose fk_flange(const KinParams& kp, const DhTrig& t, const Joints& q);
 void fk_frames(const KinParams& kp, const DhTrig& t, const Joints& q, std::array<Pose, 7>& frames);
-Pose jacobian(const KinParams& kp, const DhTrig& t, const Joints& q, const Pose& off, Mat6& J);
+/// The Jacobian at off; shoulder / wrist (optional) get the origins of DH frames 1 (on axis 2) and 4 (the wrist centre).
+Pose jacobian(const KinParams& kp, const DhTrig& t, const Joints& q, const Pose& off, Mat6& J, Vec3* shoulder = nullptr,
+              Vec3* wrist = nullptr);
 /// Position distance (m) and rotation angle between R_a and R_b (rad), accurate near zero.
 void residual(const Pose& a, const Pose& b, double& ep, double& er);
 

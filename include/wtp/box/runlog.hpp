@@ -50,6 +50,10 @@ struct CycleRecord {
   uint32_t c4g_malformed = 0;         ///< datagrams of a wrong size, sequence or phase
   uint32_t c4g_implausible = 0;       ///< cycle packets with implausible data
   uint32_t c4g_restarts = 0;          ///< controller start-ups after the first
+  // The third round's columns:
+  const char* edge = "none";          ///< nearest edge in whose zone the arm is while guiding (static storage)
+  double edge_depth = 0;              ///< its depth into the zone, m (rotations count 0.1 m per rad)
+  double edge_force = 0;              ///< the largest resisting force of the edges, N
 };
 
 /// The CSV header line (no newline).

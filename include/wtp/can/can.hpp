@@ -10,7 +10,7 @@
 //   0x600+n / 0x580+n rx/tx SDO request / response (canopen::Slave) event
 //   0x700+n           tx   boot-up, then heartbeat (NMT state)     0x1017 (can.heartbeat_ms, 100 ms)
 //   0x080+n           tx   EMCY, one per fault entry               event
-//   0x180+n  TPDO1    tx   WTP_State: state, fault, enable, guidance mode, flags, active faults  diag period (50 ms) + on change
+//   0x180+n  TPDO1    tx   WTP_State: state, fault, enable, guidance mode, flags, active faults, edge  diag period (50 ms) + on change
 //   0x280+n  TPDO2    tx   WTP_Motion: TCP/flange speed, wall penetration, damping     diag period
 //   0x380+n  TPDO3    tx   WTP_OpForce: operator force at P (world), wall force norm   diag period
 //   0x480+n  TPDO4    tx   WTP_C4gLink: C4G link counters (mod 2^16)                   link period (100 ms)
@@ -223,7 +223,7 @@ struct DiagSnapshot {
   bool waiting_pendant = false;     ///< no valid pendant frame since boot: the box waits, not ready (README "CAN")
   bool overrun_fault = false;       ///< overruns beyond exec.overrun_limit are the fault `overrun` (false: counted only)
   uint8_t guidance_mode = 0;        ///< index of the active guidance mode in guidance.modes, 0..7 (sent 0..15)
-  FaultMask faults_active = 0;      ///< active fault mask
+  FaultMask faults_active = 0;      ///< active fault mask (faults 0..23 sent)
   FaultMask faults_latched = 0;     ///< latched fault mask (EMCY error register)
   double tcp_speed_mps = 0.0;       ///< m/s, 0..6.5535 (0.1 mm/s)
   double flange_speed_mps = 0.0;    ///< m/s, 0..6.5535
@@ -234,6 +234,7 @@ struct DiagSnapshot {
   double wall_force_n = 0.0;        ///< N, norm of the total wall force, 0..655.35
   double stability_index = 0.0;     ///< the stability observer's index (0 passive, >= 1 detected; SDO 0x2003 sub 1)
   double adapt = 1.0;               ///< the observer's factor on the virtual tool's mass and damping (SDO 0x2003 sub 2)
+  uint8_t edge = 0;                 ///< guidance::Edge of guiding, 0 none .. 9 wrist (WTP_State byte 7)
   std::array<SlotDiag, kDiagMaxSlots> slots{};  ///< per-slot timing
   int slot_count = 0;               ///< 0..16 slots in use
   C4gLinkDiag c4g;                  ///< C4G link counters

@@ -249,6 +249,16 @@ struct WallConfig {
 };
 constexpr std::size_t kMaxMonitoredPoints = 8;  ///< most extra monitored points per tool
 
+/// `safety.edges:` the edges of guiding (board/robot.md "Edges"): zone widths in front of each stop line.
+struct EdgesConfig {
+  double joint_deg = 10.0;     ///< deg, (0, 45]: zone before each joint's stop line
+  double reach_m = 0.025;      ///< m, (0, 0.3]: zone before the reach stop line
+  double shoulder_m = 0.10;    ///< m, (0, 0.5]: zone before the shoulder stop line
+  double wrist_deg = 15.0;     ///< deg, (0, 45]: zone before the wrist stop line
+  double stiffness = 2000.0;   ///< N/m, (0, 20000]: spring of the zones at P
+  double damping = 600.0;      ///< N s/m, 0..5000: damper of the zones at P (one-sided)
+};
+
 /// `safety:`
 struct SafetyConfig {
   double max_tcp_speed = 0.25;     ///< m/s, (0, 0.25], hard limit at P, flange, TCP (config/keys.md)
@@ -256,6 +266,7 @@ struct SafetyConfig {
   double stop_time_s = 0.1;        ///< s, 0.01..0.5, time allowed to bring the robot to a hold
   Vec6 max_joint_decel = (Vec6() << 20, 20, 20, 35, 45, 45).finished();  ///< rad/s^2, each > 0
   double joint_margin_deg = 2.0;   ///< deg, >= 0, slow-down zone before each joint limit
+  EdgesConfig edges;               ///< `safety.edges:` (optional; absent = the defaults)
 };
 
 /// One `guidance.modes` entry (README "Guidance modes").

@@ -1,6 +1,7 @@
 // The guiding cycle (admittance slot, state guiding): the paper's virtual
 // tool on the operator's wrench (eqs 6-9), the virtual walls in front of the
-// hard containment, the active guidance mode (guidance.hpp), the stability
+// hard containment, the edges of the arm (edges.hpp: reach, singularities,
+// joint limits as soft walls), the active guidance mode (guidance.hpp), the stability
 // observer's factor on the virtual tool, the exact nonlinear model beside the
 // filters (sim) and the 500 Hz inverse kinematics, in that order, as one
 // pure step: inputs in, the candidate joint references out. The box only
@@ -8,6 +9,7 @@
 #pragma once
 #include "wtp/control/control.hpp"
 #include "wtp/control/exact.hpp"
+#include "wtp/guidance/edges.hpp"
 #include "wtp/guidance/modes.hpp"
 #include "wtp/kin/kin.hpp"
 #include "wtp/control/stability.hpp"
@@ -22,6 +24,7 @@ struct CycleParams {
   ModeSet modes{};                        ///< guidance.modes (the first is active at boot)
   kin::IkParams ik{};                     ///< the robot model and the 500 Hz inverse kinematics
   control::StabilityParams stability{};   ///< the stability observer (virtual_tool.stability)
+  EdgeParams edges{};                     ///< the edges of guiding (safety.edges)
   Pose flange_T_P{};                      ///< P in the flange frame (the observer's Jacobian)
   double max_tcp_speed_mps = 0.25;        ///< safety.max_tcp_speed, m/s (0, 0.25]: a mode's limit is relative to it
   double stop_time_s = 0.1;               ///< safety.stop_time_s, s: braking in front of the containment
@@ -50,6 +53,10 @@ struct CycleState {
   const char* mode_name = "free";         ///< its name (log column `mode`; points into CycleParams::modes)
   double speed_limit_mps = 0.25;          ///< limit of this cycle's reference governor (the mode's while guiding)
   ObserverState observer{};               ///< the stability observer
+  EdgeSet edges{};                        ///< the edges of this cycle (kept: no per-cycle initialisation)
+  Edge edge = Edge::none;                 ///< the nearest edge in whose zone the arm is (log column `edge`)
+  double edge_force_n = 0.0;              ///< the largest edge force of the latest cycle, N
+  double edge_depth_m = 0.0;              ///< the nearest edge's depth into its zone, m (metric of L)
 };
 
 /// What one guiding cycle reads.

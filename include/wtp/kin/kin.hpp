@@ -171,6 +171,7 @@ struct IkInputs {
   /// about v^2 / (2 a)). With has_target false it is the command itself.
   Vec6 twist = Vec6::Zero();
   bool has_target = true;                 ///< false: target = FK(q_prev) moved by twist * dt
+  bool keep_linearisation = false;        ///< true: IkState::lin keeps this step's Jacobian (else it is left invalid)
   double dt_s = 0.002;                    ///< step, s (> 0)
 };
 
@@ -186,11 +187,25 @@ enum class IkStatus : uint8_t {
   non_finite = 4,   ///< an input was not finite / not a rotation (or the solve failed): q_ref held, dq_ref = 0
 };
 
+/// The linearisation of the latest step at its q_prev (what the edges of guiding reuse): the
+/// flange Jacobian and the eigen-decomposition of J^T J = V diag(sigma^2) V^T.
+struct IkLinearisation {
+  bool valid = false;                 ///< set by a step that got past the input checks
+  Joints q_rad = Joints::Zero();      ///< the joints it was taken at, rad
+  Pose flange{};                      ///< flange pose there (world)
+  Vec3 shoulder = Vec3::Zero();       ///< origin of DH frame 1 (on axis 2) there, world
+  Vec3 wrist = Vec3::Zero();          ///< the wrist centre (origin of DH frame 4) there, world
+  Mat6 J = Mat6::Zero();              ///< geometric flange Jacobian (world; rows v, w)
+  Mat6 V = Mat6::Identity();          ///< eigenvectors of J^T J (columns)
+  Vec6 sigma2 = Vec6::Zero();         ///< its eigenvalues sigma_i^2 (>= 0, ascending)
+};
+
 /// State kept between steps.
 struct IkState {
   Joints q_last_rad = Joints::Zero();  ///< last finite reference (held on non-finite input)
   bool valid = false;                  ///< q_last_rad has been set
   uint8_t branch = 0;                  ///< BranchBits of the last closed-form anchor
+  IkLinearisation lin{};               ///< the latest step's Jacobian and its decomposition
 };
 
 /// Outputs of one step.
