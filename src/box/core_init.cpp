@@ -65,6 +65,7 @@ void init_sense(const Config& cfg, const AdcFormat& fmt, SenseParams& p, SenseSt
   p.adc.stuck_enabled = cfg.sensor.stuck.enabled;
   p.adc.stuck_window_samples = std::max(1, int(std::lround(cfg.sensor.stuck.window_s * 10000.0)));
   p.adc.stuck_tolerance_counts = uint32_t(cfg.sensor.stuck.tolerance_counts);
+  p.adc.bands = sense::rail_bands(p.fmt, p.adc.saturation_v);  // the rail rule in counts
   p.health.limits << cfg.sensor.limits.force, cfg.sensor.limits.torque;
   p.health.missing_limit = cfg.sensor.missing_limit;
   p.C_inv = cfg.sensor.calibration.matrix_inv;

@@ -36,6 +36,40 @@ void adc_sample(const RawScan& scan, const AdcFormat& fmt, double saturation_v, 
   out.rail_mask = mask;
 }
 
+namespace {
+
+// adc_sample's rail rule for one channel's count (the same expression).
+bool railed_count(uint32_t raw, const AdcFormat& fmt, int i, double saturation_v) {
+  const double v = count_to_volts(static_cast<double>(clip_count(raw, fmt.maxdata)), fmt.min_v[static_cast<size_t>(i)],
+                                  fmt.max_v[static_cast<size_t>(i)], fmt.maxdata);
+  return raw == 0 || raw >= fmt.maxdata || !(std::fabs(v) < saturation_v);
+}
+
+}  // namespace
+
+RailBands rail_bands(const AdcFormat& fmt, double saturation_v) {
+  RailBands b;
+  if (fmt.maxdata == 0 || fmt.maxdata > (1u << 20)) return b;
+  for (int i = 0; i < kFtChannels; ++i) {
+    // The first and the last unrailed count; one interval: at most two changes along 0..maxdata.
+    int64_t lo = -1, hi = -2;
+    int changes = 0;
+    bool prev = true;  // count -1 counts as railed
+    for (uint32_t c = 0; c <= fmt.maxdata; ++c) {
+      const bool railed = railed_count(c, fmt, i, saturation_v);
+      if (!railed && lo < 0) lo = c;
+      if (!railed) hi = c;
+      if (railed != prev) ++changes;
+      prev = railed;
+    }
+    if (changes > 2) return RailBands{};  // not one interval: judge each scan by its volts
+    b.lo[size_t(i)] = lo < 0 ? 1u : uint32_t(lo);
+    b.hi[size_t(i)] = lo < 0 ? 0u : uint32_t(hi);
+  }
+  b.valid = true;
+  return b;
+}
+
 void adc_slot_step(const RawScan* scans, int n, SensorStatus status, const AdcFormat& fmt,
                    const AdcParams& p, AdcState& s) {
   if (status != SensorStatus::ok || scans == nullptr) n = 0;
@@ -58,7 +92,16 @@ void adc_slot_step(const RawScan* scans, int n, SensorStatus status, const AdcFo
     }
     for (int k = 0; k < n; ++k) {
       const RawScan& sc = scans[k];
-      adc_sample(sc, fmt, p.saturation_v, s.last);
+      if (p.bands.valid) {
+        uint8_t mask = 0;
+        for (int i = 0; i < kFtChannels; ++i) {
+          const uint32_t c = sc.counts[static_cast<size_t>(i)];
+          if (c < p.bands.lo[static_cast<size_t>(i)] || c > p.bands.hi[static_cast<size_t>(i)]) mask |= uint8_t(1u << i);
+        }
+        s.last.rail_mask = mask;
+      } else {
+        adc_sample(sc, fmt, p.saturation_v, s.last);
+      }
       s.frame.rail_mask |= s.last.rail_mask;
       if (p.stuck_enabled) {
         for (int i = 0; i < kFtChannels; ++i) {

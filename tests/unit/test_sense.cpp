@@ -68,6 +68,40 @@ TEST(AdcSample, RailFlags) {
   EXPECT_EQ(out.rail_mask, 0x3F);
 }
 
+// The rail rule in counts: v = -10 + 20 c / 65535, |v| < 9.9 V for
+// c > 0.005 * 65535 = 327.675 and c < 0.995 * 65535 = 65207.325.
+TEST(AdcSample, RailBandsAreTheRailRuleInCounts) {
+  AdcFormat f = bipolar10();
+  f.min_v[5] = 0.0;  // 0..5 V: |v| < 9.9 everywhere, only the end codes rail
+  f.max_v[5] = 5.0;
+  const RailBands b = rail_bands(f, 9.9);
+  ASSERT_TRUE(b.valid);
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_EQ(b.lo[size_t(i)], 328u) << i;
+    EXPECT_EQ(b.hi[size_t(i)], 65207u) << i;
+  }
+  EXPECT_EQ(b.lo[5], 1u);
+  EXPECT_EQ(b.hi[5], 65534u);
+  // A slot judged in counts flags exactly what the conversion flags.
+  AdcParams with, without;
+  with.bands = b;
+  AdcState sw, so;
+  for (uint32_t c : {0u, 1u, 327u, 328u, 32768u, 65207u, 65208u, 65534u, 65535u, 70000u}) {
+    RawScan sc = scan_all(c);
+    adc_slot_step(&sc, 1, SensorStatus::ok, f, with, sw);
+    adc_slot_step(&sc, 1, SensorStatus::ok, f, without, so);
+    EXPECT_EQ(sw.last.rail_mask, so.last.rail_mask) << c;
+  }
+  // A format whose volts are not finite: every count railed, as the conversion says.
+  f.min_v[0] = std::numeric_limits<double>::quiet_NaN();
+  const RailBands n = rail_bands(f, 9.9);
+  ASSERT_TRUE(n.valid);
+  EXPECT_GT(n.lo[0], n.hi[0]);
+  // Too many counts to tabulate at init: not built (each scan converted).
+  f.maxdata = (1u << 24) - 1;
+  EXPECT_FALSE(rail_bands(f, 9.9).valid);
+}
+
 TEST(AdcSlot, EmptyReadsHoldAndCount) {
   const AdcFormat f = bipolar10();
   AdcParams p;

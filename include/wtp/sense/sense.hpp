@@ -29,12 +29,28 @@ constexpr double kCycleRate_hz = 500.0;   ///< rate of bias / wrench / health
 
 // ---------------------------------------------------------------- adc_sample
 
+/// The counts of each channel that adc_sample does not flag as railed, for
+/// one format and saturation level: channel i is railed unless
+/// lo[i] <= count <= hi[i] (the rail rule in counts, no conversion).
+struct RailBands {
+  std::array<uint32_t, kFtChannels> lo{}, hi{};  ///< inclusive bounds; lo > hi: every count railed
+  bool valid = false;                            ///< false: not built (each scan is converted to judge it)
+};
+
+/// Evaluates adc_sample's rail rule on every count 0..maxdata of each channel
+/// and returns the bands when the unrailed counts of each channel are one
+/// interval (they are for the linear conversion of a finite format); invalid
+/// for maxdata > 2^20 or a rule that is not an interval. Not real-time (at init).
+RailBands rail_bands(const AdcFormat& fmt, double saturation_v);
+
 /// Parameters of the adc_sample slot.
 struct AdcParams {
   double saturation_v = 9.9;          ///< |V| at or above which a sample counts as railed (0 < x <= 10)
   bool stuck_enabled = false;         ///< stuck-channel detection on/off (off by default)
   int stuck_window_samples = 5000;    ///< 10 kHz samples without change -> stuck (window_s * 10000), >= 1
   uint32_t stuck_tolerance_counts = 0;  ///< a change of at most this many counts is "no change", >= 0
+  RailBands bands{};                  ///< rail_bands(fmt, saturation_v) when built: scans judged in counts,
+                                      ///< AdcState::last then holds the rail mask only (its volts are not written)
 };
 
 /// One converted scan.
