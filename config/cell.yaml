@@ -222,6 +222,7 @@ program:                   # (optional)
   blend: 0.0               # float 0..1 m (0): fly-by radius of points without `blend` (0 = stop on each point,
                            #   else at least 0.001)
   move: joint              # joint | linear (joint): motion towards points without `move` (taught points too)
+  path_tolerance: 0.002    # float 0.0001..0.05 m (0.002): significant points of a continuous recording: their playback passes within this of every recorded sample
   contact_force: 40        # float 5..1000 N (40): operator force at P that stops playback (fault contact);
                            #   above a hand resting on the handle, below the sensor range (130 N)
   contact_torque: 4        # float 0.5..100 N m (4): operator torque at P that stops playback (fault contact)

@@ -15,11 +15,20 @@ namespace wtp {
 
 namespace {
 
+/// One line whatever the names and values it quotes hold (control characters escaped).
+int invalid(const std::string& file, const std::string& what) {
+  std::cerr << escape_one_line(file) << ":1:1: " << escape_one_line(what) << "\n";
+  return 2;
+}
+
+}  // namespace
+
 /// The flange -> TCP transform the program was taught with: every point holds its joints and the
 /// TCP pose computed from them, so flange^-1 * TCP is the same for all of them.
-bool tool_of(const kin::KinParams& kp, const Program& prog, Pose& tool, std::string* err) {
-  for (size_t i = 0; i < prog.points.size(); ++i) {
-    const ProgramPoint& p = prog.points[i];
+bool taught_tool(const kin::KinParams& kp, const std::vector<ProgramPoint>& pts, const char* key, Pose& tool,
+                 std::string* err) {
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const ProgramPoint& p = pts[i];
     const Pose F = kin::fk_flange(kp, p.joints);
     const Pose X{p.tcp, p.quat.normalized().toRotationMatrix()};
     const Pose T = F.inverse() * X;
@@ -30,23 +39,15 @@ bool tool_of(const kin::KinParams& kp, const Program& prog, Pose& tool, std::str
     const double dp = (T.p - tool.p).norm(), dr = rotation_angle(tool.R.transpose() * T.R);
     if (dp > 1e-6 || dr > 1e-6) {
       char got[96];
-      std::snprintf(got, sizeof got, "%.3f mm, %.4f deg from points[0]'s", 1000.0 * dp, dr * 180.0 / kPi);
+      std::snprintf(got, sizeof got, "%.3f mm, %.4f deg from %s[0]'s", 1000.0 * dp, dr * 180.0 / kPi, key);
       if (err)
-        *err = "points[" + std::to_string(i) +
-               "].tcp: the TCP is not where the joints and the tool of points[0] put it (got " + got + ")";
+        *err = std::string(key) + "[" + std::to_string(i) + "].tcp: the TCP is not where the joints and the tool of " + key +
+               "[0] put it (got " + got + ")";
       return false;
     }
   }
   return true;
 }
-
-/// One line whatever the names and values it quotes hold (control characters escaped).
-int invalid(const std::string& file, const std::string& what) {
-  std::cerr << escape_one_line(file) << ":1:1: " << escape_one_line(what) << "\n";
-  return 2;
-}
-
-}  // namespace
 
 int cmd_export(const ExportOptions& o) {
   if (o.format != "pdl2")
@@ -82,7 +83,7 @@ int cmd_export(const ExportOptions& o) {
   opt.default_blend_m = cfg.program.blend;
   opt.default_speed_mps = cfg.program.playback_speed * cfg.safety.max_tcp_speed;
   std::string err;
-  if (o.config.empty() && !prog.points.empty() && !tool_of(opt.kin, prog, opt.flange_T_tcp, &err))
+  if (o.config.empty() && !prog.points.empty() && !taught_tool(opt.kin, prog.points, "points", opt.flange_T_tcp, &err))
     return invalid(o.program, err);
   opt.origin.push_back("Taught with the wtp walk-through box; exported from " + o.program);
   opt.origin.push_back("robot " + prog.robot + (prog.created.empty() ? "" : ", created " + prog.created));

@@ -14,6 +14,7 @@
 
 #include "wtp/exec/rt.hpp"
 #include "wtp/program/motion.hpp"
+#include "wtp/program/reduce.hpp"
 #include "wtp/box/runlog.hpp"
 #include "wtp/yaml/yaml.hpp"
 
@@ -180,15 +181,23 @@ bool RetriedFile::attempt(int tries) {
 /// tried again at the next event and at stop, three tries 0.1 s apart).
 /// At most kMaxProgramFilePoints points and kMaxRecordedPathSamples path
 /// samples are kept (what the program loader accepts back); the first one
-/// refused beyond either is reported once.
+/// refused beyond either is reported once. When a continuous recording ends,
+/// its significant points (wtp/program/reduce.hpp, program.path_tolerance)
+/// are appended to the points and the file written at once; the reduction
+/// runs here, on the writer's thread, never in a slot.
 class ProgramWriter {
  public:
-  void init(const std::string& path, const Program* base, OutputFailure* fail, std::vector<std::string> walls) {
+  void init(const std::string& path, const Program* base, OutputFailure* fail, const Config& cfg) {
     file_.init(path, "program file", fail);
-    walls_ = std::move(walls);
+    for (const WallConfig& w : cfg.walls) walls_.push_back(w.name);
     if (base) prog_ = *base;
     prog_.robot = "comau_smart_six";
     prog_.created = utc_now();
+    cell_ = std::make_unique<CellParams>();
+    cell_params(cfg, *cell_);
+    traj_ = playback_traj_params(cfg, *cell_);
+    reduce_.tolerance_m = cfg.program.path_tolerance;
+    reduce_.max_speed_mps = cfg.program.playback_speed * cfg.safety.max_tcp_speed;
   }
   void on_event(const ProgramEvent& e) {
     if (e.kind == ProgramEvent::refused) {  // a play / step the box refused: said, the file untouched
@@ -216,6 +225,7 @@ class ProgramWriter {
         write();
         break;
       case ProgramEvent::path_start:
+        path_begin_ = prog_.path.size();
         if (!add_path(p)) break;
         dirty_ = true;
         last_write_t_ = p.t_s;
@@ -226,6 +236,9 @@ class ProgramWriter {
         if (p.t_s - last_write_t_ >= 1.0) write();
         break;
       case ProgramEvent::path_stop:
+        append_significant_points();
+        write();
+        break;
       case ProgramEvent::flush:
         write();
         break;
@@ -243,6 +256,27 @@ class ProgramWriter {
   bool failed() const { return file_.failed(); }
 
  private:
+  // The recording that just ended (path samples path_begin_ ..) as its significant points.
+  void append_significant_points() {
+    if (file_.path().empty() || path_begin_ >= prog_.path.size()) return;
+    const std::vector<ProgramPoint> rec(prog_.path.begin() + long(path_begin_), prog_.path.end());
+    path_begin_ = prog_.path.size();
+    const size_t first = prog_.points.size();
+    reduce_.max_points = int(kMaxProgramFilePoints) - int(first);
+    ReduceResult r;
+    char what[160];
+    std::snprintf(what, sizeof what, "the recording of %zu samples", rec.size());
+    if (reduce_.max_points < 2 || !reduce_path(rec, reduce_, traj_, r)) {
+      report(std::string("program file: ") + what + " gives no points: " +
+             (reduce_.max_points < 2 ? "the program is full" : r.error) + "; its samples stay in the path");
+      return;
+    }
+    prog_.points.insert(prog_.points.end(), r.points.begin(), r.points.end());
+    std::snprintf(what + std::strlen(what), sizeof what - std::strlen(what),
+                  " -> points[%zu..%zu] (%zu points), every sample within %.2f mm of their playback", first,
+                  prog_.points.size() - 1, r.points.size(), 1e3 * r.worst_m);
+    report(std::string("program file: ") + what);
+  }
   bool add_path(const ProgramPoint& p) {
     if (prog_.path.size() < kMaxRecordedPathSamples) {
       prog_.path.push_back(p);
@@ -268,6 +302,10 @@ class ProgramWriter {
   RetriedFile file_;
   Program prog_;
   std::vector<std::string> walls_;  // wall names, for the refusals
+  std::unique_ptr<CellParams> cell_;  // the cell the reduction's check plays on (traj_ points into it)
+  TrajParams traj_;
+  ReduceParams reduce_;
+  size_t path_begin_ = 0;           // first path sample of the recording under way
   bool dirty_ = false, points_full_ = false, path_full_ = false;
   double last_write_t_ = 0, last_t_ = 0;
 };
@@ -310,9 +348,7 @@ void Outputs::prepare(const OutputOptions& o, const Config& cfg, const Program* 
                                                                    [lw]() { lw->flush(); }, nullptr, dp);
   }
   prog_ = std::make_unique<ProgramWriter>();
-  std::vector<std::string> walls;
-  for (const WallConfig& w : cfg.walls) walls.push_back(w.name);
-  prog_->init(o.program_out, base, &fail_, std::move(walls));
+  prog_->init(o.program_out, base, &fail_, cfg);
   ProgramWriter* pw = prog_.get();
   prog_thread_ = std::make_unique<DrainThread<ProgramEvent, 1024>>([pw](const ProgramEvent& e) { pw->on_event(e); },
                                                                    [pw]() { pw->finish(); }, nullptr, dp);

@@ -35,30 +35,6 @@ control::ToolFrames tool_frames(const Config& cfg) {
   return f;
 }
 
-// The robot, the frames of the tool, the walls, the joint limits. The loader
-// holds the lists to their array sizes (tool.monitored_points, walls).
-void init_cell(const Config& cfg, CellParams& p) {
-  const control::ToolFrames frames = tool_frames(cfg);
-  p.flange_T_S = frames.flange_to_sensor;
-  p.watched.flange_T_P = p.flange_T_S * frames.grasp;
-  p.watched.flange_T_tcp = p.watched.flange_T_P * frames.tcp;
-  p.watched.monitored_count = std::min(int(cfg.tool.monitored_points.size()), control::kMaxMonitored);
-  for (int i = 0; i < p.watched.monitored_count; ++i)
-    p.watched.monitored_flange_m[size_t(i)] =
-        p.watched.flange_T_P.p + p.watched.flange_T_P.R * cfg.tool.monitored_points[size_t(i)];
-  p.walls.count = std::min(int(cfg.walls.size()), control::kMaxWalls);
-  p.wall_names.clear();
-  for (const WallConfig& w : cfg.walls) p.wall_names.push_back(w.name);
-  for (int i = 0; i < p.walls.count; ++i) {
-    const WallConfig& w = cfg.walls[size_t(i)];
-    p.walls.wall[size_t(i)] = control::Wall{w.point, w.normal.normalized(), w.stiffness, w.damping, w.max_force};
-  }
-  p.limits.q_min_rad = p.ik.kin.q_min_rad;
-  p.limits.q_max_rad = p.ik.kin.q_max_rad;
-  p.limits.dq_max_radps = p.ik.kin.dq_max_radps;
-  p.ik.limit_margin_rad = std::max(p.ik.limit_margin_rad, cfg.safety.joint_margin_deg * kPi / 180.0);
-}
-
 void init_sense(const Config& cfg, const AdcFormat& fmt, SenseParams& p, SenseStage& s) {
   p.fmt = fmt;
   p.adc.saturation_v = cfg.sensor.saturation_v;
@@ -146,20 +122,7 @@ void init_motion(const Config& cfg, const CellParams& cell, const BoxOptions& op
 // Production playback (config/program.md): the trajectory generator's limits
 // and buffers (allocated here, once).
 bool init_playback(const Config& cfg, const CellParams& cell, PlaybackStage& s, std::string* err) {
-  TrajParams tp;
-  tp.kin = cell.ik.kin;
-  tp.max_speed_radps = cell.limits.dq_max_radps;
-  tp.max_accel_radps2 = cell.ik.kin.ddq_max_radps2;
-  tp.max_jerk_radps3 = kDefaultJerkPerAccel_1ps * cell.ik.kin.ddq_max_radps2;
-  tp.fraction = cfg.program.playback_speed;
-  tp.max_point_speed_mps = cfg.safety.max_tcp_speed;
-  tp.point_speed = &point_speed_cb;
-  tp.point_speed_ctx = &cell;
-  tp.flange_T_tcp = cell.watched.flange_T_tcp;
-  tp.default_blend_m = cfg.program.blend;
-  tp.tolerance_m = cfg.program.playback_tolerance_m;
-  // Every planned motion stays within the walls (config/program.md "Walls").
-  tp.walls = plan_walls_of(cell.walls, cell.watched, kPlanDepthShare * cfg.safety.max_penetration);
+  const TrajParams tp = playback_traj_params(cfg, cell);
   TrajError te = TrajError::none;
   if (!s.traj.configure(tp, &te)) {
     if (err) *err = std::string("program: ") + traj_error_text(te);
@@ -229,10 +192,52 @@ void init_link(const Config& cfg, const CellParams& cell, LinkStage& s) {
 
 }  // namespace
 
+// The robot, the frames of the tool, the walls, the joint limits. The loader
+// holds the lists to their array sizes (tool.monitored_points, walls).
+void cell_params(const Config& cfg, CellParams& p) {
+  const control::ToolFrames frames = tool_frames(cfg);
+  p.flange_T_S = frames.flange_to_sensor;
+  p.watched.flange_T_P = p.flange_T_S * frames.grasp;
+  p.watched.flange_T_tcp = p.watched.flange_T_P * frames.tcp;
+  p.watched.monitored_count = std::min(int(cfg.tool.monitored_points.size()), control::kMaxMonitored);
+  for (int i = 0; i < p.watched.monitored_count; ++i)
+    p.watched.monitored_flange_m[size_t(i)] =
+        p.watched.flange_T_P.p + p.watched.flange_T_P.R * cfg.tool.monitored_points[size_t(i)];
+  p.walls.count = std::min(int(cfg.walls.size()), control::kMaxWalls);
+  p.wall_names.clear();
+  for (const WallConfig& w : cfg.walls) p.wall_names.push_back(w.name);
+  for (int i = 0; i < p.walls.count; ++i) {
+    const WallConfig& w = cfg.walls[size_t(i)];
+    p.walls.wall[size_t(i)] = control::Wall{w.point, w.normal.normalized(), w.stiffness, w.damping, w.max_force};
+  }
+  p.limits.q_min_rad = p.ik.kin.q_min_rad;
+  p.limits.q_max_rad = p.ik.kin.q_max_rad;
+  p.limits.dq_max_radps = p.ik.kin.dq_max_radps;
+  p.ik.limit_margin_rad = std::max(p.ik.limit_margin_rad, cfg.safety.joint_margin_deg * kPi / 180.0);
+}
+
+TrajParams playback_traj_params(const Config& cfg, const CellParams& cell) {
+  TrajParams tp;
+  tp.kin = cell.ik.kin;
+  tp.max_speed_radps = cell.limits.dq_max_radps;
+  tp.max_accel_radps2 = cell.ik.kin.ddq_max_radps2;
+  tp.max_jerk_radps3 = kDefaultJerkPerAccel_1ps * cell.ik.kin.ddq_max_radps2;
+  tp.fraction = cfg.program.playback_speed;
+  tp.max_point_speed_mps = cfg.safety.max_tcp_speed;
+  tp.point_speed = &point_speed_cb;
+  tp.point_speed_ctx = &cell;
+  tp.flange_T_tcp = cell.watched.flange_T_tcp;
+  tp.default_blend_m = cfg.program.blend;
+  tp.tolerance_m = cfg.program.playback_tolerance_m;
+  // Every planned motion stays within the walls (config/program.md "Walls").
+  tp.walls = plan_walls_of(cell.walls, cell.watched, kPlanDepthShare * cfg.safety.max_penetration);
+  return tp;
+}
+
 bool box_init(BoxCore& c, const Config& cfg, const AdcFormat& fmt, const BoxOptions& opt, std::string* err) {
   BoxParams& p = c.p;
   p.opt = opt;
-  init_cell(cfg, p.cell);
+  cell_params(cfg, p.cell);
   init_sense(cfg, fmt, p.sense, c.sense);
   init_motion(cfg, p.cell, opt, p.motion, c.motion);
   if (!init_playback(cfg, p.cell, c.motion.play, err)) return false;

@@ -607,6 +607,10 @@ void program_log(T& t) {
   t.push_back(Key::choice("program.move", {"joint", "linear"}).def("joint")
                   .means("motion towards points without `move` (taught points too)")
                   .at<&Config::program, &P::move_linear>());
+  t.push_back(Key::number("program.path_tolerance", Range::closed(0.0001, 0.05)).def(0.002).in("m")
+                  .means("significant points of a continuous recording: their playback passes within this of "
+                         "every recorded sample")
+                  .at<&Config::program, &P::path_tolerance>());
   t.push_back(Key::number("program.contact_force", Range::closed(5.0, 1000.0)).def(40.0).in("N")
                   .means("operator force at P that stops playback (fault `contact`)")
                   .at<&Config::program, &P::contact_force>());

@@ -1,4 +1,4 @@
-// The `wtp` command: check | run | sim | export (README, "The `wtp` command").
+// The `wtp` command: check | run | sim | export | reduce (README, "The `wtp` command").
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -6,6 +6,7 @@
 
 #include "wtp/app/app.hpp"
 #include "wtp/app/export_cmd.hpp"
+#include "wtp/app/reduce_cmd.hpp"
 #include "wtp/yaml/yaml.hpp"
 
 namespace {
@@ -21,6 +22,8 @@ const char* kUsage =
     "                              run the executive against the simulated cell\n"
     "  export --program P.yaml --format pdl2 [--name NAME] [--out F.pdl [--force]] [--config F]\n"
     "                              write the program as a COMAU PDL2 program\n"
+    "  reduce --program P.yaml [--tolerance M] --out Q.yaml [--force] [--config F]\n"
+    "                              append the significant points of P's recording\n"
     "\n"
     "exit status: 0 ok, 1 runtime failure, 2 invalid input\n"
     "`wtp <command> --help` describes one command.\n";
@@ -86,6 +89,20 @@ const char* kExportHelp =
     "Problems are printed one per line as FILE:LINE:COL: key.path: what (got X).\n"
     "Exit 0 written, 2 invalid input.\n";
 
+const char* kReduceHelp =
+    "usage: wtp reduce --program P.yaml [--tolerance M] --out Q.yaml [--force] [--config F]\n"
+    "Writes Q: the program P with the significant points of its continuous recording (`path`)\n"
+    "appended to its points, as the box appends them when a recording ends: the fewest linear\n"
+    "points (with blend and speed) whose playback passes within M metres (default\n"
+    "program.path_tolerance, 0.002) of every recorded sample, checked by playing them with the\n"
+    "production playback's limits. The whole path is reduced as one recording; the raw path\n"
+    "stays. --config F: the cell the program was taught on (limits, walls, tool; each point's\n"
+    "TCP is checked against its tool); without it the built-in defaults and the tool of the\n"
+    "recording's own samples. --out refuses an existing file unless --force and is written\n"
+    "atomically once every check has passed.\n"
+    "Problems are printed one per line as FILE:LINE:COL: key.path: what (got X).\n"
+    "Exit 0 written, 2 invalid input (no path in P, M not > 0, Q existing without --force).\n";
+
 bool is_help(const char* a) { return std::strcmp(a, "--help") == 0 || std::strcmp(a, "-h") == 0; }
 
 int bad_usage(const char* what, const char* arg) {
@@ -122,6 +139,24 @@ int export_main(int argc, char** argv) {
   return wtp::cmd_export(o);
 }
 
+int reduce_main(int argc, char** argv) {
+  wtp::ReduceOptions o;
+  for (int i = 2; i < argc; ++i) {
+    const char* a = argv[i];
+    auto value = [&](std::string& dst) { return take_value(argc, argv, i, dst); };
+    if (is_help(a)) { std::fputs(kReduceHelp, stdout); return 0; }
+    if (std::strcmp(a, "--program") == 0) { if (!value(o.program)) return bad_usage("--program needs a file", nullptr); }
+    else if (std::strcmp(a, "--tolerance") == 0) { if (!value(o.tolerance)) return bad_usage("--tolerance needs metres", nullptr); }
+    else if (std::strcmp(a, "--out") == 0) { if (!value(o.out)) return bad_usage("--out needs a file", nullptr); }
+    else if (std::strcmp(a, "--config") == 0) { if (!value(o.config)) return bad_usage("--config needs a file", nullptr); }
+    else if (std::strcmp(a, "--force") == 0) o.force = true;
+    else return bad_usage("unknown option for reduce", a);
+  }
+  if (o.program.empty()) return bad_usage("--program P.yaml is required", nullptr);
+  if (o.out.empty()) return bad_usage("--out Q.yaml is required", nullptr);
+  return wtp::cmd_reduce(o);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -129,6 +164,7 @@ int main(int argc, char** argv) {
   const char* cmd = argv[1];
   if (is_help(cmd)) { std::fputs(kUsage, stdout); return 0; }
   if (std::strcmp(cmd, "export") == 0) return export_main(argc, argv);
+  if (std::strcmp(cmd, "reduce") == 0) return reduce_main(argc, argv);
   const bool is_check = std::strcmp(cmd, "check") == 0;
   const bool is_run = std::strcmp(cmd, "run") == 0;
   const bool is_sim = std::strcmp(cmd, "sim") == 0;

@@ -274,7 +274,7 @@ bool reduce_path(const std::vector<ProgramPoint>& path, const ReduceParams& p, c
   cp.plan_units_per_step = 1 << 16;  // the same plan, made before the first step (not real time here)
   TrajError te = TrajError::none;
   if (!traj->configure(cp, &te)) return fail(std::string("the playback limits: ") + traj_error_text(te));
-  const double eps = 0.5 * p.tolerance_m;
+  const double eps = kReduceChordShare * p.tolerance_m;
   std::vector<KeptSample> nodes;
   for (int i : rdp_indices(path, eps, kReduceAngleTolerance_rad)) nodes.push_back(KeptSample{i});
   out.rdp_points = int(nodes.size());

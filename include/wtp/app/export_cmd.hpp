@@ -3,6 +3,10 @@
 // stdout or F.
 #pragma once
 #include <string>
+#include <vector>
+
+#include "wtp/kin/kin.hpp"
+#include "wtp/program/program_file.hpp"
 
 namespace wtp {
 
@@ -19,6 +23,12 @@ struct ExportOptions {
   /// 0.125 m/s) and the tool the program's own points give.
   std::string config;
 };
+
+/// The flange -> TCP transform points were taught with (each holds its joints and the TCP pose
+/// from them, so flange^-1 * TCP is the same for all); false with err
+/// (`KEY[i].tcp: ...`) when one differs by more than 1e-6 m or rad. Empty pts: true, tool untouched.
+bool taught_tool(const kin::KinParams& kp, const std::vector<ProgramPoint>& pts, const char* key, Pose& tool,
+                 std::string* err);
 
 /// Runs the export. Returns 0, or 2 with one line per problem on stderr as
 /// `FILE:LINE:COL: key.path: what (got X)`; nothing is written then.

@@ -306,6 +306,14 @@ bool box_init(BoxCore& c, const Config& cfg, const AdcFormat& fmt, const BoxOpti
 /// motion that takes a watched point too far behind a wall), as
 /// `FILE:LINE:COL: points[i]: what (got X)` for a program loaded from a file.
 bool box_load_program(BoxCore& c, const Program& p, std::string* err);
+/// The cell of the configuration as box_init maps it: the robot, the frames of the
+/// tool, the walls, the joint limits (boot time and the non-real-time side).
+void cell_params(const Config& cfg, CellParams& p);
+/// The production playback's trajectory limits as box_init gives them to the
+/// playback stage (robot, joint limits, tool, walls, the speed of every watched
+/// point): what a reduced recording is checked with (wtp/program/reduce.hpp).
+/// The point-speed callback reads `cell`, which must outlive the result.
+TrajParams playback_traj_params(const Config& cfg, const CellParams& cell);
 /// Time (executive clock, ns) that counts as t = 0 of the log; default: the first tick.
 void box_set_time_origin(BoxCore& c, int64_t t0_ns);
 

@@ -282,6 +282,7 @@ struct ProgramConfig {
   // Production playback (README, "Production playback").
   double blend = 0.0;                   ///< m, [0, 1]: fly-by radius of points without `blend` (0 = fine)
   bool move_linear = false;             ///< `move`: joint (false) | linear: motion of points without `move`
+  double path_tolerance = 0.002;        ///< m, [0.0001, 0.05]: significant points' playback within this of every path sample
   double contact_force = 40.0;          ///< N, (0, 1000]: operator force at P that stops playback (fault contact)
   double contact_torque = 4.0;          ///< N m, (0, 100]: operator torque at P that stops playback
 };

@@ -3,7 +3,8 @@
 // production playback passes within a tolerance of every recorded sample.
 //
 //  1. Ramer-Douglas-Peucker on the TCP path: a sample run [a, b] is replaced
-//     by its chord when every sample between lies within eps = tolerance / 2
+//     by its chord when every sample between lies within eps =
+//     kReduceChordShare x tolerance
 //     of the chord's segment (and its orientation within
 //     kReduceAngleTolerance_rad of the chord's slerp), else it is split at
 //     the sample farthest from it. So every sample is within eps of the
@@ -39,6 +40,8 @@ namespace wtp {
 /// Largest angle between a sample's TCP orientation and the chord's slerp that
 /// the reduction leaves out, rad (0.02 rad, about 1.1 deg).
 constexpr double kReduceAngleTolerance_rad = 0.02;
+/// Share of the tolerance the chords may take (the rest is the blends' room).
+constexpr double kReduceChordShare = 0.7;
 /// Playback period of the check, s (the box's control period).
 constexpr double kReduceCheckPeriod_s = 0.002;
 /// The played path is kept as the TCP positions of the steps that moved it at
