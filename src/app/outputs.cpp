@@ -263,6 +263,7 @@ class ProgramWriter {
     path_begin_ = prog_.path.size();
     const size_t first = prog_.points.size();
     reduce_.max_points = int(kMaxProgramFilePoints) - int(first);
+    reduce_.not_before_s = first > 0 ? prog_.points.back().t_s : 0.0;
     ReduceResult r;
     char what[160];
     std::snprintf(what, sizeof what, "the recording of %zu samples", rec.size());

@@ -68,6 +68,7 @@ int cmd_reduce(const ReduceOptions& o) {
   if (o.config.empty() && !taught_tool(tp.kin, prog.path, "path", tp.flange_T_tcp, &err)) return invalid(o.program, err);
   rp.max_speed_mps = cfg.program.playback_speed * cfg.safety.max_tcp_speed;
   rp.max_points = int(kMaxProgramFilePoints) - int(prog.points.size());
+  if (!prog.points.empty()) rp.not_before_s = prog.points.back().t_s;
   ReduceResult r;
   if (rp.max_points < 2) return invalid(o.program, "points: the program is full (got " + std::to_string(prog.points.size()) + " points)");
   if (!reduce_path(prog.path, rp, tp, r)) return invalid(o.program, "path: no significant points: " + r.error);

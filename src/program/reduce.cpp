@@ -209,8 +209,9 @@ void set_blends(const std::vector<ProgramPoint>& path, std::vector<KeptSample>& 
   for (size_t k = 1; k + 1 < n.size(); ++k) n[k].blend_m = std::min(n[k].blend_m, corner_blend(path, n, k, room_m));
 }
 
-ProgramPoint point_of(const ProgramPoint& s, const MotionPoint& m, bool first) {
+ProgramPoint point_of(const ProgramPoint& s, const MotionPoint& m, bool first, double not_before_s) {
   ProgramPoint p = s;
+  p.t_s = std::max(p.t_s, not_before_s);
   p.move.reset();
   p.speed_mps.reset();
   p.blend_m.reset();
@@ -312,7 +313,7 @@ bool reduce_path(const std::vector<ProgramPoint>& path, const ReduceParams& p, c
     if (!refined) {
       if (out.worst_m > p.tolerance_m) return fail("no refinement brings the playback within the tolerance");
       out.played_s = pl.duration_s;
-      for (size_t k = 0; k < nodes.size(); ++k) out.points.push_back(point_of(path[size_t(nodes[k].sample)], m[k], k == 0));
+      for (size_t k = 0; k < nodes.size(); ++k) out.points.push_back(point_of(path[size_t(nodes[k].sample)], m[k], k == 0, p.not_before_s));
       return true;
     }
     apply_inserts(nodes, inserts);

@@ -334,6 +334,101 @@ TEST(ScenarioD, TeachThreePointsWriteTheFileAndPlayThemBack) {
   testsupport::remove_tree(dir);
 }
 
+// (i) scan to program: a half circle walked with a continuous recording on
+// becomes at most one point per 20 mm of path, and the box's playback of the
+// file passes within program.path_tolerance + 0.5 mm of every recorded sample.
+TEST(ScenarioI, RecordedCurveBecomesFewPointsWhosePlaybackFollowsEverySample) {
+  const Config cfg = cell_config();
+  const kin::KinParams kp;
+  const testsupport::ToolFramesT tf = testsupport::tool_frames(cfg);
+  const std::string dir = testsupport::make_temp_dir("scan");
+  ASSERT_FALSE(dir.empty());
+  const std::string prog_path = dir + "/program.yaml";
+  std::string out;
+  const int rc = testsupport::run_process({testsupport::wtp_binary(), "sim", "--config", kCell, "--scenario",
+                                           "config/scenarios/i_scan.yaml", "--program-out", prog_path, "--seed", "1"},
+                                          &out);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("program file: the recording of"), std::string::npos) << out;
+  Program prog;
+  Diagnostics d;
+  ASSERT_TRUE(load_program(prog_path, prog, d)) << d.str();
+  ASSERT_GT(prog.path.size(), 100u) << "the raw path stays in the file";
+  double len = 0;
+  for (size_t i = 1; i < prog.path.size(); ++i) len += (prog.path[i].tcp - prog.path[i - 1].tcp).norm();
+  EXPECT_GT(len, 0.35);
+  ASSERT_GE(prog.points.size(), 3u);
+  EXPECT_LE(double(prog.points.size()), len / 0.020) << prog.points.size() << " points for " << len << " m";
+  for (size_t i = 1; i < prog.points.size(); ++i) {
+    ASSERT_TRUE(prog.points[i].move.has_value() && prog.points[i].speed_mps.has_value());
+    EXPECT_EQ(*prog.points[i].move, MoveKind::linear);
+    EXPECT_LE(*prog.points[i].speed_mps, cfg.program.playback_speed * cfg.safety.max_tcp_speed + 1e-12);
+  }
+  static SimRig play;
+  std::string err;
+  ASSERT_TRUE(play.init(cfg, scenario("i_play"), 1, &prog, &err)) << err;
+  play.run();
+  std::vector<Vec3> played;
+  for (const CycleRecord& r : play.records())
+    if (r.state == BoxState::playback)
+      played.push_back(testsupport::ref_kinematics(kp, tf, testsupport::rec_q(r), testsupport::rec_dq(r)).tcp);
+  ASSERT_GT(played.size(), 500u);
+  double worst = 0;
+  for (const ProgramPoint& smp : prog.path) {
+    double dmin = 1e9;
+    for (size_t i = 0; i + 1 < played.size(); ++i) {
+      const Vec3 a = played[i], ab = played[i + 1] - a;
+      const double l2 = ab.squaredNorm();
+      const double u = l2 > 0 ? std::clamp((smp.tcp - a).dot(ab) / l2, 0.0, 1.0) : 0.0;
+      dmin = std::min(dmin, (smp.tcp - a - u * ab).norm());
+    }
+    worst = std::max(worst, dmin);
+  }
+  EXPECT_LE(worst, cfg.program.path_tolerance + 0.0005) << "worst sample " << worst * 1e3 << " mm";
+  std::printf("i_scan: %.3f m, %zu samples -> %zu points; playback within %.3f mm of every sample\n", len,
+              prog.path.size(), prog.points.size(), worst * 1e3);
+  int bad = 0;
+  check_speeds(play, cfg.safety.max_tcp_speed * (1 + 1e-9), &bad);
+  EXPECT_EQ(bad, 0);
+  expect_no_fault(play);
+
+  // The same offline: wtp reduce appends the points of the whole path again; bad input is one line, exit 2.
+  const std::string q = dir + "/q.yaml";
+  auto reduce = [&](std::vector<std::string> extra, std::string* o) {
+    std::vector<std::string> a{testsupport::wtp_binary(), "reduce", "--config", kCell};
+    a.insert(a.end(), extra.begin(), extra.end());
+    return testsupport::run_process(a, o);
+  };
+  ASSERT_EQ(reduce({"--program", prog_path, "--out", q}, &out), 0) << out;
+  Program qp;
+  ASSERT_TRUE(load_program(q, qp, d)) << d.str();
+  ASSERT_EQ(qp.points.size(), 2 * prog.points.size()) << "the same recording, the same points, appended";
+  for (size_t i = 0; i < prog.points.size(); ++i) EXPECT_EQ(qp.points[prog.points.size() + i].joints, prog.points[i].joints);
+  Program no_path = prog;
+  no_path.path.clear();
+  const std::string np = dir + "/no_path.yaml";
+  ASSERT_TRUE(write_file_atomic(np, serialize_program(no_path), &err)) << err;
+  struct Bad {
+    std::vector<std::string> args;
+    std::string says;
+  };
+  const std::vector<Bad> bad_runs{
+      {{"--program", prog_path, "--out", q}, "--out: file exists"},
+      {{"--program", prog_path, "--out", dir + "/r.yaml", "--tolerance", "0"}, "--tolerance:"},
+      {{"--program", prog_path, "--out", dir + "/r.yaml", "--tolerance", "-0.001"}, "--tolerance:"},
+      {{"--program", prog_path, "--out", dir + "/r.yaml", "--tolerance", "2mm"}, "--tolerance:"},
+      {{"--program", np, "--out", dir + "/r.yaml"}, "no_path.yaml:1:1: path: "},
+  };
+  for (const Bad& b : bad_runs) {
+    EXPECT_EQ(reduce(b.args, &out), 2) << out;
+    EXPECT_NE(out.find(b.says), std::string::npos) << out;
+    EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
+  }
+  struct stat st {};
+  EXPECT_NE(::stat((dir + "/r.yaml").c_str(), &st), 0) << "nothing written on bad input";
+  testsupport::remove_tree(dir);
+}
+
 // ------------------------------------------------------------ command line
 
 TEST(WtpCommandLine, SameScenarioAndSeedGiveByteIdenticalLogs) {

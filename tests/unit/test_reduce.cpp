@@ -230,3 +230,18 @@ TEST(Reduce, RefusesWhatItCannotDo) {
   EXPECT_FALSE(reduce_path(path, rp, box_params(), r));
   EXPECT_NE(r.error.find("more than 3 points"), std::string::npos) << r.error;
 }
+
+TEST(Reduce, PointsNeverEarlierThanTheProgramsLast) {
+  // A point taught while the recording was on has a later time than the recording's first
+  // samples: the points appended after it keep the file's times non-decreasing.
+  const auto path = record(half_circle, kPi * 0.127, 0.1, 50);
+  ReduceParams rp;
+  rp.not_before_s = path[50].t_s;
+  ReduceResult r;
+  ASSERT_TRUE(reduce_path(path, rp, box_params(), r)) << r.error;
+  for (size_t k = 0; k < r.points.size(); ++k) {
+    EXPECT_GE(r.points[k].t_s, rp.not_before_s);
+    if (k > 0) EXPECT_GE(r.points[k].t_s, r.points[k - 1].t_s);
+  }
+  EXPECT_EQ(r.points.back().t_s, path.back().t_s);
+}

@@ -56,6 +56,9 @@ struct ReduceParams {
   double tolerance_m = 0.002;     ///< program.path_tolerance: largest sample-to-playback distance, m (> 0)
   double max_speed_mps = 0.125;   ///< cap of each point's `speed`, m/s (the default playback cap)
   int max_points = kMaxProgramPoints;  ///< most points the result may have (room left in the program), >= 2
+  /// Earliest `t` of a point, s: the program's last point's (a file's times never decrease); a
+  /// sample recorded before it gives its point this time.
+  double not_before_s = 0.0;
 };
 
 /// The significant points and how well their playback follows the samples.
