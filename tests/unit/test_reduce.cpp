@@ -241,7 +241,9 @@ TEST(Reduce, PointsNeverEarlierThanTheProgramsLast) {
   ASSERT_TRUE(reduce_path(path, rp, box_params(), r)) << r.error;
   for (size_t k = 0; k < r.points.size(); ++k) {
     EXPECT_GE(r.points[k].t_s, rp.not_before_s);
-    if (k > 0) EXPECT_GE(r.points[k].t_s, r.points[k - 1].t_s);
+    if (k > 0) {
+      EXPECT_GE(r.points[k].t_s, r.points[k - 1].t_s);
+    }
   }
   EXPECT_EQ(r.points.back().t_s, path.back().t_s);
 }
