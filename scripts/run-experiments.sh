@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # `make run`: the simulated cell walks through the paper's experiments
 # (section 4), a teach/playback session, the guidance modes, production
-# playback and a tool identification (the sensor carrying another tool than
-# the configured one); logs, plots, the tool file and a summary table go to BUILD/run/.
+# playback, a tool identification (the sensor carrying another tool than
+# the configured one) and a scan to program (a walked curve reduced to its
+# significant points, played back); logs, plots, the tool file and a summary
+# table go to BUILD/run/.
 set -euo pipefail
 build=${1:-build}
 wtp="$build/wtp"
@@ -33,6 +35,10 @@ run_with "$prod_cfg" f_production --program-out "$out/f_program.yaml" --force
 "$wtp" export --program "$out/f_program.yaml" --format pdl2 --name F_PRODUCTION --config "$prod_cfg" \
   --out "$out/f_production.pdl" --force && echo "  $out/f_production.pdl"
 run g_identify --tool-out "$out/tool.yaml" --force
+# (i) scan to program (config/program.md, "Significant points"): a half circle walked with a
+# continuous recording on, reduced to its significant points when the recording ends, played back.
+run i_scan --program-out "$out/i_program.yaml" --force
+run i_play --program-in "$out/i_program.yaml"
 
 echo "== plots"
 for n in a_free_motion b_walls c_speed_limit d_teach d_play e_guidance g_identify; do
@@ -40,6 +46,9 @@ for n in a_free_motion b_walls c_speed_limit d_teach d_play e_guidance g_identif
 done
 /usr/bin/python3 scripts/plot_log.py "$out/f_production.csv" --config "$prod_cfg" --program "$out/f_program.yaml" \
   --out "$out" | sed 's/^/  /'
+/usr/bin/python3 scripts/plot_scan.py --program "$out/i_program.yaml" --log "$out/i_play.csv" \
+  --tolerance "$(/usr/bin/python3 -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["program"].get("path_tolerance", 0.002))' "$cfg")" \
+  --out "$out" --name i_scan | tee "$out/i_scan.figures.txt" | sed 's/^/  /'
 # The operator in the loop (config/operator.md, "Stability observer", "Variable damping with a hand"):
 # the stability map and the damping experiment, build/stability/.
 make --no-print-directory BUILD="$build" stability
