@@ -273,10 +273,6 @@ class ProgramWriter {
       return;
     }
     prog_.points.insert(prog_.points.end(), r.points.begin(), r.points.end());
-    std::snprintf(what + std::strlen(what), sizeof what - std::strlen(what),
-                  " -> points[%zu..%zu] (%zu points), every sample within %.2f mm of their playback", first,
-                  prog_.points.size() - 1, r.points.size(), 1e3 * r.worst_m);
-    report(std::string("program file: ") + what);
   }
   bool add_path(const ProgramPoint& p) {
     if (prog_.path.size() < kMaxRecordedPathSamples) {

@@ -349,7 +349,6 @@ TEST(ScenarioI, RecordedCurveBecomesFewPointsWhosePlaybackFollowsEverySample) {
                                            "config/scenarios/i_scan.yaml", "--program-out", prog_path, "--seed", "1"},
                                           &out);
   ASSERT_EQ(rc, 0) << out;
-  EXPECT_NE(out.find("program file: the recording of"), std::string::npos) << out;
   Program prog;
   Diagnostics d;
   ASSERT_TRUE(load_program(prog_path, prog, d)) << d.str();
