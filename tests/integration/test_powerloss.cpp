@@ -198,9 +198,10 @@ TEST(PowerLoss, WtpKilledWhileTeachingLeavesTheOldOrANewCompleteProgram) {
   Program ref;
   Diagnostics d;
   ASSERT_TRUE(load_program(ref_path, ref, d)) << d.str();
-  // The taught points (no playback fields) and, appended when the recording ends, its significant points (linear).
+  // The taught points (no playback fields) and, appended when the recording ends, its significant points
+  // (each with a `blend`: 0 on the first and the last).
   size_t taught = 0, significant = 0;
-  for (const ProgramPoint& pt : ref.points) (pt.move ? significant : taught) += 1;
+  for (const ProgramPoint& pt : ref.points) (pt.blend_m ? significant : taught) += 1;
   ASSERT_EQ(taught, 45u) << "record_point presses of " << scen;
   ASSERT_GE(significant, 2u) << "significant points of the recording";
   ASSERT_GT(ref.path.size(), 500u) << "continuous recording 0.5 .. 11.8 s at 50 Hz";
