@@ -17,6 +17,7 @@ Interactive (a terminal, no --script): keys
   c center   r release   p panic
   k record_point   t record_toggle   y play   s stop   x reset   b bias
   m mode   n step_fwd   v step_back   + speed_up   - speed_down   i identify
+  u touch_up   d delete_point
   e toggle bad CRC   q quit
 Scripted (non-interactive, for tests):
   --script "0:released 0.5:center 2:record_point 3:released"
@@ -44,9 +45,10 @@ import struct
 import sys
 import time
 
-# Bit i of the button mask: buttons 0-5 in byte 1, 6-11 in byte 2 (board/can.md, "Pendant frame 0x181").
+# Bit i of the button mask: buttons 0-5 in byte 1, 6-13 in byte 2 (board/can.md, "Pendant frame 0x181").
 BUTTONS = ["record_point", "record_toggle", "play", "stop", "reset", "bias",
-           "mode", "step_fwd", "step_back", "speed_up", "speed_down", "identify"]
+           "mode", "step_fwd", "step_back", "speed_up", "speed_down", "identify",
+           "touch_up", "delete_point"]
 POSITIONS = {"released": 0, "center": 1, "panic": 2}
 PENDANT_ID = 0x181
 RECORD = struct.Struct("<IB3x8s")  # struct can_frame: can_id (LE), can_dlc, pad, res0, res1, data[8]
@@ -67,7 +69,7 @@ def pendant_frame(chan_a, chan_b, buttons, counter, bad_crc=False):
     d = bytearray(8)
     d[0] = (chan_a & 3) | ((chan_b & 3) << 2)
     d[1] = buttons & 0x3F
-    d[2] = (buttons >> 6) & 0x3F
+    d[2] = (buttons >> 6) & 0xFF
     d[6] = counter & 0x0F
     d[7] = crc8_j1850(d[:7])
     if bad_crc:
@@ -586,7 +588,8 @@ def fmt_vals(vals):
 class Display:
     KEYS = {"c": "center", "r": "released", "p": "panic", "k": "record_point", "t": "record_toggle",
             "y": "play", "s": "stop", "x": "reset", "b": "bias", "m": "mode", "n": "step_fwd",
-            "v": "step_back", "+": "speed_up", "-": "speed_down", "i": "identify"}
+            "v": "step_back", "+": "speed_up", "-": "speed_down", "i": "identify", "u": "touch_up",
+            "d": "delete_point"}
 
     def __init__(self):
         self.latest = {}

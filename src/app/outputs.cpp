@@ -191,6 +191,7 @@ class ProgramWriter {
     file_.init(path, "program file", fail);
     for (const WallConfig& w : cfg.walls) walls_.push_back(w.name);
     if (base) prog_ = *base;
+    for (size_t i = 0; i < prog_.points.size(); ++i) rt_.push_back(int(i));  // the box plays the same points
     prog_.robot = "comau_smart_six";
     prog_.created = utc_now();
     cell_ = std::make_unique<CellParams>();
@@ -219,8 +220,10 @@ class ProgramWriter {
                    " points (the playback's limit); the file keeps the first " +
                    std::to_string(kMaxProgramFilePoints));
           }
+          map_playback(e.index, -1);
           break;
         }
+        map_playback(e.index, int(prog_.points.size()));
         prog_.points.push_back(p);
         write();
         break;
@@ -241,6 +244,10 @@ class ProgramWriter {
         break;
       case ProgramEvent::flush:
         write();
+        break;
+      case ProgramEvent::touch_up:
+      case ProgramEvent::delete_point:
+        edit(e, p);
         break;
       case ProgramEvent::refused:
         break;
@@ -274,6 +281,41 @@ class ProgramWriter {
     }
     prog_.points.insert(prog_.points.end(), r.points.begin(), r.points.end());
   }
+  // Taught point `index` of the box's playback program is points[file] of the file (-1: not in it).
+  void map_playback(int index, int file) {
+    if (index < 0) return;
+    if (rt_.size() <= size_t(index)) rt_.resize(size_t(index) + 1, -1);
+    rt_[size_t(index)] = file;
+  }
+  // A touch-up or a delete the box made on its playback program, made on the file and written at once.
+  void edit(const ProgramEvent& e, const ProgramPoint& pose) {
+    const bool touch = e.kind == ProgramEvent::touch_up;
+    const char* what = touch ? "touch_up" : "delete_point";
+    if (!e.applied) {
+      report(std::string("program: ") + what +
+             (e.index < 0 ? ": no point reached in playback or taught yet; nothing changed"
+                          : ": the pose is outside the joint limits; nothing changed"));
+      return;
+    }
+    const bool known = e.index >= 0 && size_t(e.index) < rt_.size();
+    const int j = known ? rt_[size_t(e.index)] : -1;
+    if (!touch && known) rt_.erase(rt_.begin() + e.index);  // the box's program lost that point in any case
+    if (j < 0 || size_t(j) >= prog_.points.size()) {
+      report(std::string("program file: ") + what + " of a point the file does not hold; the file is unchanged");
+      return;
+    }
+    if (touch) {
+      ProgramPoint& q = prog_.points[size_t(j)];  // the pose only: t and the optional fields stay
+      q.joints = pose.joints;
+      q.tcp = pose.tcp;
+      q.quat = pose.quat;
+    } else {
+      prog_.points.erase(prog_.points.begin() + j);
+      for (int& k : rt_)
+        if (k > j) --k;
+    }
+    write();
+  }
   bool add_path(const ProgramPoint& p) {
     if (prog_.path.size() < kMaxRecordedPathSamples) {
       prog_.path.push_back(p);
@@ -302,6 +344,7 @@ class ProgramWriter {
   std::unique_ptr<CellParams> cell_;  // the cell the reduction's check plays on (traj_ points into it)
   TrajParams traj_;
   ReduceParams reduce_;
+  std::vector<int> rt_;             // the box's playback program point i is points[rt_[i]] of the file (-1 none)
   size_t path_begin_ = 0;           // first path sample of the recording under way
   bool dirty_ = false, points_full_ = false, path_full_ = false;
   double last_write_t_ = 0, last_t_ = 0;

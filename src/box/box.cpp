@@ -88,6 +88,8 @@ void safety(FrameIo& io, BoxCore& c, const exec::SlotTick& t) {
   stage::teach(bus.verdict, edges, bus.command, stage::log_time_s(t.t_ns, c.log), c.p.cell, c.teach,
                io.out.program);
   stage::playback_append(io.out.program, first, c.p.motion, c.motion.play, bus.motion);
+  stage::program_edit(edges, bus.verdict.state, bus.command, stage::log_time_s(t.t_ns, c.log), c.p.cell,
+                      c.motion.play, io.out.program, bus.motion);
 }
 
 void c4g_send(FrameIo& io, BoxCore& c, const exec::SlotTick&) { stage::c4g_send(c.link, io.out.c4g, c.bus.command); }

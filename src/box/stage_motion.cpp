@@ -127,11 +127,14 @@ void motion_buttons(ButtonMask edges, const SafetyOutputs& verdict, const JointC
   if (verdict.started_by == int(Button::identify)) identify_start(cmd, wrench, cell, p, s.ident);
 }
 
-void playback_append(const ProgramOutbox& events, int first, const MotionParams& p, PlaybackStage& s,
-                     MotionRef& out) {
-  for (int i = first; i < events.n; ++i)
-    if (events.events[size_t(i)].kind == ProgramEvent::point)  // played at once, with the defaults of program.*
-      s.traj.append(taught_motion_point(events.events[size_t(i)].pt.q, p.defaults));
+void playback_append(ProgramOutbox& events, int first, const MotionParams& p, PlaybackStage& s, MotionRef& out) {
+  for (int i = first; i < events.n; ++i) {
+    ProgramEvent& e = events.events[size_t(i)];
+    if (e.kind != ProgramEvent::point) continue;
+    // Played at once, with the defaults of program.*; the point a touch-up or a delete acts on next.
+    e.index = s.traj.append(taught_motion_point(e.pt.q, p.defaults)) ? s.traj.point_count() - 1 : -1;
+    if (e.index >= 0) s.edit_point = e.index;
+  }
   out.program_loaded = s.traj.point_count() > 0;
 }
 

@@ -45,8 +45,12 @@ void playback_step(const JointCommand& cmd, double dt, PlaybackStage& s, Candida
     s.done = cmd.dq_rad.isZero(0.0);
     return;  // the candidate holds the reference being sent
   }
+  const int before = s.traj.last_point();
   const TrajSample smp = s.traj.step(dt);
   s.segment = smp.target;
+  // A point passed or arrived at is the one a touch-up or a delete acts on next.
+  const int reached = s.traj.last_point();
+  if (reached >= 0 && !smp.refused && !smp.fault && (reached != before || !s.traj.active())) s.edit_point = reached;
   if (smp.error != TrajError::none) {
     s.error = smp.error;
     s.error_point = smp.error_point;
@@ -94,6 +98,41 @@ void playback_buttons(ButtonMask edges, BoxState st, int started_by, PlaybackSta
     if (edges & bit(Button::speed_down)) s.traj.speed_down();
   }
   s.override_pct = 100.0 * s.traj.override_factor();
+}
+
+namespace {
+
+// The event that tells the program writer what a touch_up / delete_point did.
+void push_edit(ProgramEvent::Kind k, const JointCommand& cmd, double t_s, const CellParams& cell, int index,
+               bool applied, ProgramOutbox& out) {
+  if (out.n >= kIoProgramEvents) return;
+  ProgramEvent& e = out.events[size_t(out.n++)];
+  e = ProgramEvent{};
+  e.kind = k;
+  e.index = index;
+  e.applied = applied;
+  e.pt.t_s = t_s;
+  e.pt.q = cmd.q_rad;
+  const Pose tcp = kin::fk(cell.ik.kin, cmd.q_rad, cell.watched.flange_T_tcp);
+  e.pt.tcp = tcp.p;
+  e.pt.quat = Quat(tcp.R).normalized();
+}
+
+}  // namespace
+
+void program_edit(ButtonMask edges, BoxState st, const JointCommand& cmd, double t_s, const CellParams& cell,
+                  PlaybackStage& s, ProgramOutbox& out, MotionRef& ref) {
+  if ((edges & bit(Button::touch_up)) && st == BoxState::guiding) {
+    const bool ok = s.edit_point >= 0 && cmd.valid && s.traj.replace_joints(s.edit_point, cmd.q_rad);
+    push_edit(ProgramEvent::touch_up, cmd, t_s, cell, s.edit_point, ok, out);
+  }
+  if ((edges & bit(Button::delete_point)) && st == BoxState::ready) {
+    const int i = s.edit_point;
+    const bool ok = i >= 0 && s.traj.remove(i);
+    push_edit(ProgramEvent::delete_point, cmd, t_s, cell, i, ok, out);
+    if (ok) s.edit_point = -1;  // a second press deletes nothing until a point is reached or taught
+  }
+  ref.program_loaded = s.traj.point_count() > 0;
 }
 
 bool playback_contact(const WrenchAtP& w, BoxState prev_state, const MotionParams& p) {

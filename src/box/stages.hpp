@@ -87,9 +87,14 @@ void motion(const MotionInputs& in, const CellParams& cell, const MotionParams& 
 /// an identification entered.
 void motion_buttons(ButtonMask edges, const SafetyOutputs& verdict, const JointCommand& cmd, const WrenchAtP& wrench,
                     const CellParams& cell, const MotionParams& p, MotionStage& s);
-/// Points taught this cycle are appended to the program played back (with the defaults of program.*).
-void playback_append(const ProgramOutbox& events, int first, const MotionParams& p, PlaybackStage& s,
-                     MotionRef& out);
+/// Points taught this cycle (events first..) are appended to the program played back (with the
+/// defaults of program.*); each event gets the index its point has there (-1: not appended).
+void playback_append(ProgramOutbox& events, int first, const MotionParams& p, PlaybackStage& s, MotionRef& out);
+/// The pendant's `touch_up` (guiding: the point last reached in playback or taught takes the
+/// references being sent, keeping its fields) and `delete_point` (ready: that point is deleted):
+/// the playback program changes at once and an event tells the program writer (file rewritten).
+void program_edit(ButtonMask edges, BoxState st, const JointCommand& cmd, double t_s, const CellParams& cell,
+                  PlaybackStage& s, ProgramOutbox& out, MotionRef& ref);
 
 // ------------------------------------------------------------------ safety (src/box/stage_safety.cpp)
 

@@ -18,7 +18,7 @@ CanFrame encode_pendant(const PendantFrame& f, bool corrupt_crc) {
   c.dlc = 8;
   c.data[0] = static_cast<uint8_t>((f.chan_a & 0x3) | ((f.chan_b & 0x3) << 2));
   c.data[1] = static_cast<uint8_t>(f.buttons & 0x3F);
-  c.data[2] = static_cast<uint8_t>((f.buttons >> 6) & 0x3F);
+  c.data[2] = static_cast<uint8_t>((f.buttons >> 6) & 0xFF);
   c.data[6] = static_cast<uint8_t>(f.counter & 0x0F);
   c.data[7] = crc8_j1850(c.data.data(), 7);
   if (corrupt_crc) c.data[7] = static_cast<uint8_t>(~c.data[7]);
@@ -34,7 +34,7 @@ PendantDecode decode_pendant(const CanFrame& c, PendantFrame& out) {
   if (a > 2 || b > 2) return PendantDecode::bad_channel;
   out.chan_a = a;
   out.chan_b = b;
-  out.buttons = static_cast<ButtonMask>((c.data[1] & 0x3F) | ((c.data[2] & 0x3F) << 6));
+  out.buttons = static_cast<ButtonMask>((c.data[1] & 0x3F) | (c.data[2] << 6));
   out.counter = static_cast<uint8_t>(c.data[6] & 0x0F);
   return PendantDecode::ok;
 }

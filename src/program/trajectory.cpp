@@ -217,6 +217,25 @@ bool Trajectory::append(const MotionPoint& m) {
   return true;
 }
 
+bool Trajectory::replace_joints(int i, const Joints& q) {
+  if (active() || i < 0 || i >= plan_.count) return false;
+  if (!all_finite(q) || !within_limits(q, p_.kin.q_min_rad, p_.kin.q_max_rad)) return false;
+  plan_.pts[size_t(i)].joints = q;
+  if (run_.last_point == i) run_.at_point = false;  // the robot is not on the new pose (as far as we know)
+  return true;
+}
+
+bool Trajectory::remove(int i) {
+  if (active() || i < 0 || i >= plan_.count) return false;
+  for (int k = i; k + 1 < plan_.count; ++k) plan_.pts[size_t(k)] = plan_.pts[size_t(k + 1)];
+  --plan_.count;
+  if (run_.last_point >= i) {
+    run_.last_point = run_.last_point == i ? i - 1 : run_.last_point - 1;
+    if (run_.last_point == i - 1) run_.at_point = false;
+  }
+  return true;
+}
+
 // ---------------------------------------------------------------------------
 // Starting a plan
 // ---------------------------------------------------------------------------

@@ -145,6 +145,80 @@ TEST(Outputs, ProgramWriterKeepsWhatTheLoaderAccepts) {
   testsupport::remove_tree(dir);
 }
 
+// touch_up / delete_point (config/program.md, "Touch-up and delete"): the file starts as the
+// program played (--program-in); each edit names a point of the box's playback program, which
+// the writer maps to the file's point (the taught points come after the loaded ones). The file
+// is written at once; only that point changes, keeping its time and optional fields.
+TEST(Outputs, TouchUpAndDeleteChangeOnePointOfTheFileAtOnce) {
+  const std::string dir = testsupport::make_temp_dir("outputs_touch");
+  ASSERT_FALSE(dir.empty());
+  const std::string path = dir + "/P.yaml";
+  Program base;
+  for (int i = 0; i < 3; ++i) base.points.push_back(ProgramPoint{});
+  for (int i = 0; i < 3; ++i) {
+    ProgramPoint& q = base.points[size_t(i)];
+    q.t_s = 1.0 + i;
+    q.joints[0] = 0.1 * (i + 1);
+    q.tcp = Vec3(0.5, 0.01 * i, 0.4);
+  }
+  base.points[1].move = MoveKind::linear;
+  base.points[1].speed_mps = 0.05;
+  base.points[1].blend_m = 0.01;
+  base.points[1].dwell_s = 0.5;
+  Config cfg;
+  OutputOptions o;
+  o.program_out = path;
+  Outputs out;
+  std::string err;
+  ASSERT_TRUE(out.open(o, cfg, &base, true, false, &err)) << err;
+  const BoxSinks s = out.sinks();
+  auto edit = [&](ProgramEvent::Kind k, int index, bool applied, double j1) {
+    ProgramEvent e = event(k, 9.0, j1);
+    e.index = index;
+    e.applied = applied;
+    return s.program(s.program_ctx, e);
+  };
+  auto file_has = [&](size_t n, int i, double j1) {  // the file holds n points, point i with joints[0] j1
+    return wait_for([&] {
+      Program q;
+      Diagnostics d;
+      return load_program(path, q, d) && q.points.size() == n && q.points[size_t(i)].joints[0] == j1;
+    });
+  };
+  ProgramEvent taught = event(ProgramEvent::point, 5.0, 0.4);
+  taught.index = 3;  // the box appended it after the three points it loaded
+  ASSERT_TRUE(s.program(s.program_ctx, taught));
+  ASSERT_TRUE(file_has(4, 3, 0.4));
+  ASSERT_TRUE(edit(ProgramEvent::touch_up, 1, true, 0.25));
+  ASSERT_TRUE(file_has(4, 1, 0.25)) << "written at once";
+  ASSERT_TRUE(edit(ProgramEvent::delete_point, 0, true, 0.0));
+  ASSERT_TRUE(file_has(3, 0, 0.25)) << "the later points move up";
+  // The box's point 2 is now the taught one (its 3 before the delete).
+  ASSERT_TRUE(edit(ProgramEvent::touch_up, 2, true, 0.45));
+  ASSERT_TRUE(file_has(3, 2, 0.45));
+  ASSERT_TRUE(edit(ProgramEvent::touch_up, -1, false, 0.9));  // refused by the box: the file stays
+  ASSERT_TRUE(edit(ProgramEvent::delete_point, 7, true, 0.0));  // a point the file does not hold
+  out.stop();
+  EXPECT_FALSE(out.failed());
+  Program p;
+  ASSERT_TRUE(loads(path, p));
+  ASSERT_EQ(p.points.size(), 3u);
+  EXPECT_EQ(p.points[0].t_s, 2.0);
+  EXPECT_EQ(p.points[0].joints[0], 0.25);
+  EXPECT_NEAR(p.points[0].tcp.y(), 0.1 * 0.25, 1e-12) << "the new pose's TCP";
+  ASSERT_TRUE(p.points[0].move && p.points[0].speed_mps && p.points[0].blend_m && p.points[0].dwell_s);
+  EXPECT_EQ(*p.points[0].move, MoveKind::linear);
+  EXPECT_EQ(*p.points[0].speed_mps, 0.05);
+  EXPECT_EQ(*p.points[0].blend_m, 0.01);
+  EXPECT_EQ(*p.points[0].dwell_s, 0.5);
+  EXPECT_EQ(p.points[1].t_s, 3.0);
+  EXPECT_EQ(p.points[1].joints[0], 0.1 * 3) << "untouched";
+  EXPECT_FALSE(p.points[1].move);
+  EXPECT_EQ(p.points[2].t_s, 5.0) << "the taught point keeps its time";
+  EXPECT_EQ(p.points[2].joints[0], 0.45);
+  testsupport::remove_tree(dir);
+}
+
 // The log on a full disk (the file size limit): the failure is seen at once, the stop
 // flag set, nothing written beyond the limit; in a child, whose limit does not matter.
 TEST(Outputs, LogWriteFailureIsLoudAndStopsTheRun) {

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstring>
 #include <memory>
+#include <vector>
 
 #include "wtp/box/box.hpp"
 #include "wtp/sim/c4g_sim.hpp"
@@ -37,7 +38,7 @@ CanFrame pendant(int position, uint16_t buttons, uint8_t counter) {
   f.dlc = 8;
   f.data[0] = uint8_t(position | (position << 2));
   f.data[1] = uint8_t(buttons & 0x3F);
-  f.data[2] = uint8_t((buttons >> 6) & 0x3F);
+  f.data[2] = uint8_t((buttons >> 6) & 0xFF);
   f.data[6] = uint8_t(counter & 0x0F);
   f.data[7] = crc8(f.data.data(), 7);
   return f;
@@ -77,6 +78,7 @@ struct Slots : ::testing::Test {
   bool pendant_talks = true;         // false: no pendant frames at all
   bool c4g_talks = true;             // false: the controller's packets are left to the test
   CanFrame last_state{};             // the last TPDO1 (WTP_State) the box sent
+  std::vector<ProgramEvent> events;  // every program event the box handed to the writer
   int state_frames = 0;
 
   void SetUp() override {
@@ -147,6 +149,7 @@ struct Slots : ::testing::Test {
       }
     io.out.can.n = 0;
     io.out.record_ready = false;
+    for (int i = 0; i < io.out.program.n; ++i) events.push_back(io.out.program.events[size_t(i)]);
     io.out.program.n = 0;
     t += kMinor;
     minor = (minor + 1) % 20;
@@ -159,6 +162,20 @@ struct Slots : ::testing::Test {
   void bring_up() {
     run_s(0.2);
     ASSERT_EQ(c.bus.verdict.state, BoxState::ready) << to_string(c.bus.verdict.state);
+  }
+  // One press of button b (a level for three pendant frames), then released for as long.
+  void press(Button b) {
+    buttons = uint16_t(buttons | button_bit(b));
+    run_s(0.03);
+    buttons = uint16_t(buttons & ~button_bit(b));
+    run_s(0.03);
+  }
+  // The program events of kind k since index `from` of events.
+  std::vector<ProgramEvent> events_of(ProgramEvent::Kind k, size_t from = 0) const {
+    std::vector<ProgramEvent> r;
+    for (size_t i = from; i < events.size(); ++i)
+      if (events[i].kind == k) r.push_back(events[i]);
+    return r;
   }
   // released -> center: guiding.
   void to_guiding() {
@@ -519,6 +536,70 @@ TEST_F(Slots, GuidingFollowsTheForceWithinTheSpeedLimitAndRecordsTheTcp) {
   EXPECT_NEAR(io.out.record.tcp[0], 0.7971, 1e-3);            // straight up
   EXPECT_LE(vmax, cfg.safety.max_tcp_speed + 1e-12);
   EXPECT_GT(io.out.record.v[2], 0.05);
+  EXPECT_EQ(replies_bad, 0u);
+}
+
+// touch_up (guiding) and delete_point (ready) act on the point last taught: the playback program
+// changes at once and the program writer is told which point and the new pose.
+TEST_F(Slots, TouchUpMovesTheLastTaughtPointAndDeletePointRemovesIt) {
+  bring_up();
+  press(Button::touch_up);  // nothing taught, not guiding: ignored
+  press(Button::delete_point);  // ready, nothing to delete: said, nothing changed
+  ASSERT_EQ(events_of(ProgramEvent::touch_up).size(), 0u);
+  ASSERT_EQ(events_of(ProgramEvent::delete_point).size(), 1u);
+  EXPECT_FALSE(events_of(ProgramEvent::delete_point)[0].applied);
+  EXPECT_EQ(events_of(ProgramEvent::delete_point)[0].index, -1);
+  to_guiding();
+  Vec6 up;
+  up << 0, 0, -20, 0, 0, 0;
+  auto guide = [&](double s) {  // 20 N up at P for s, then hands off until at rest
+    load_S(up);
+    run_s(s);
+    load_S(Vec6::Zero());
+    run_s(1.5);
+  };
+  press(Button::record_point);
+  guide(0.3);
+  press(Button::record_point);
+  const std::vector<ProgramEvent> taught = events_of(ProgramEvent::point);
+  ASSERT_EQ(taught.size(), 2u);
+  EXPECT_EQ(taught[0].index, 0);
+  EXPECT_EQ(taught[1].index, 1);
+  const Joints p0 = c.motion.play.traj.point(0).joints, p1 = c.motion.play.traj.point(1).joints;
+  EXPECT_EQ(p1, taught[1].pt.q);
+  guide(0.3);
+  const Joints here = c.bus.command.q_rad;
+  ASSERT_GT((here - p1).norm(), 1e-3) << "guided away from the point";
+  press(Button::touch_up);
+  const std::vector<ProgramEvent> tu = events_of(ProgramEvent::touch_up);
+  ASSERT_EQ(tu.size(), 1u);
+  EXPECT_TRUE(tu[0].applied);
+  EXPECT_EQ(tu[0].index, 1);
+  EXPECT_LT((tu[0].pt.q - here).norm(), 1e-3) << "the pose of the references sent (coming to rest)";
+  EXPECT_GT((tu[0].pt.q - p1).norm(), 1e-3);
+  ASSERT_EQ(c.motion.play.traj.point_count(), 2);
+  EXPECT_EQ(c.motion.play.traj.point(0).joints, p0) << "only that point changes";
+  EXPECT_EQ(c.motion.play.traj.point(1).joints, tu[0].pt.q);
+  // The event's TCP is the forward kinematics of its joints: up from the home pose's TCP.
+  EXPECT_GT(tu[0].pt.tcp.z(), 1.0750 - 0.25 + 0.05);
+  press(Button::delete_point);  // guiding: ignored
+  EXPECT_EQ(events_of(ProgramEvent::delete_point).size(), 1u);
+  position = 0;  // released: ready
+  run_s(0.6);
+  ASSERT_EQ(c.bus.verdict.state, BoxState::ready);
+  press(Button::delete_point);
+  std::vector<ProgramEvent> del = events_of(ProgramEvent::delete_point);
+  ASSERT_EQ(del.size(), 2u);
+  EXPECT_TRUE(del[1].applied);
+  EXPECT_EQ(del[1].index, 1);
+  ASSERT_EQ(c.motion.play.traj.point_count(), 1);
+  EXPECT_EQ(c.motion.play.traj.point(0).joints, p0);
+  press(Button::delete_point);  // one press, one point
+  del = events_of(ProgramEvent::delete_point);
+  ASSERT_EQ(del.size(), 3u);
+  EXPECT_FALSE(del[2].applied);
+  EXPECT_EQ(c.motion.play.traj.point_count(), 1);
+  EXPECT_TRUE(c.bus.motion.program_loaded);
   EXPECT_EQ(replies_bad, 0u);
 }
 

@@ -11,8 +11,8 @@ using namespace wtp;
 
 namespace {
 constexpr int64_t kMs = 1'000'000;
-uint8_t btn(Button b) { return static_cast<uint8_t>(1u << static_cast<unsigned>(b)); }
-CanFrame pframe(Enable a, Enable b, uint8_t buttons, uint8_t counter, bool bad_crc = false) {
+ButtonMask btn(Button b) { return button_bit(b); }
+CanFrame pframe(Enable a, Enable b, ButtonMask buttons, uint8_t counter, bool bad_crc = false) {
   PendantFrame f;
   f.chan_a = enable_code(a);
   f.chan_b = enable_code(b);
@@ -60,6 +60,30 @@ TEST(PendantCodec, EncodeLayout) {
   EXPECT_EQ(g.data[1], 0x20);
   EXPECT_EQ(g.data[6], 0x0F);
   EXPECT_EQ(g.data[7], 0xF1);
+}
+
+// touch_up and delete_point are bits 6 and 7 of byte 2 (board/can.md, "Pendant frame 0x181").
+TEST(PendantCodec, TouchUpAndDeletePointAreByteTwoBitsSixAndSeven) {
+  const CanFrame f = pframe(Enable::center, Enable::center, btn(Button::touch_up) | btn(Button::delete_point), 3);
+  const uint8_t expect[8] = {0x05, 0x00, 0xC0, 0, 0, 0, 0x03, 0xA5};  // CRC computed independently
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(f.data[i], expect[i]) << i;
+  CanFrame g;
+  g.id = kPendantCanId;
+  g.dlc = 8;
+  const uint8_t bytes[8] = {0x05, 0x00, 0x40, 0, 0, 0, 0x04, 0xD5};  // touch_up alone
+  for (int i = 0; i < 8; ++i) g.data[size_t(i)] = bytes[i];
+  PendantFrame out;
+  ASSERT_EQ(decode_pendant(g, out), PendantDecode::ok);
+  EXPECT_EQ(out.buttons, btn(Button::touch_up));
+  g.data[2] = 0x80;
+  g.data[7] = crc8_j1850(g.data.data(), 7);
+  ASSERT_EQ(decode_pendant(g, out), PendantDecode::ok);
+  EXPECT_EQ(out.buttons, btn(Button::delete_point));
+  EXPECT_STREQ(to_string(Button::touch_up), "touch_up");
+  EXPECT_STREQ(to_string(Button::delete_point), "delete_point");
+  Button b;
+  EXPECT_TRUE(parse_button("delete_point", b));
+  EXPECT_EQ(b, Button::delete_point);
 }
 
 TEST(PendantCodec, DecodeRejectsEveryMalformation) {
@@ -791,7 +815,7 @@ TEST(PendantToSafety, OneChannelGlitchAfterPanicNeverRearms) {
     L.frames(10, Enable::center, Enable::center);
     ASSERT_EQ(L.out.state, BoxState::ready) << wired;
     L.clear();
-    for (uint8_t b : {uint8_t(0), btn(Button::play), btn(Button::step_fwd), btn(Button::step_back),
+    for (ButtonMask b : {ButtonMask(0), btn(Button::play), btn(Button::step_fwd), btn(Button::step_back),
                       btn(Button::identify)}) {
       L.frame(Enable::center, Enable::released);  // the glitch
       L.frames(10, Enable::center, Enable::center, b);

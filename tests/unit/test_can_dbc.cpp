@@ -219,10 +219,11 @@ TEST_F(Dbc, PendantEncodedFromDbcDecodesWithOurDecoder) {
   const Msg& m = msg(0x181);
   const char* bnames[kButtonCount] = {"BtnRecordPoint", "BtnRecordToggle", "BtnPlay",   "BtnStop",
                                       "BtnReset",       "BtnBias",         "BtnMode",   "BtnStepFwd",
-                                      "BtnStepBack",    "BtnSpeedUp",      "BtnSpeedDown", "BtnIdentify"};
+                                      "BtnStepBack",    "BtnSpeedUp",      "BtnSpeedDown", "BtnIdentify",
+                                      "BtnTouchUp",     "BtnDeletePoint"};
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b)
-      for (int buttons = 0; buttons < 4096; buttons += 93)
+      for (int buttons = 0; buttons < (1 << kButtonCount); buttons += 371)
         for (int counter = 0; counter < 16; counter += 3) {
           CanFrame f;
           f.id = m.id;

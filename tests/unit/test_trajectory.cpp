@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <limits>
 
 #include <algorithm>
 #include <chrono>
@@ -539,6 +540,76 @@ TEST(Trajectory, StepForwardAndBackLandOnThePointsAndStop) {
   EXPECT_LT((r.q.back() - pts[7].joints).norm(), 1e-12);
   EXPECT_EQ(tr->last_point(), 7);
   EXPECT_FALSE(tr->step_forward(r.q.back()));  // nothing after the last point
+}
+
+// Touch-up and delete (config/program.md, "Touch-up and delete"): one point changes, its fields
+// stay, the steps land on the new pose; a deleted point is skipped and the later ones move up.
+TEST(Trajectory, TouchUpReplacesOnePointAndDeleteSkipsIt) {
+  const Pose tool = tool_025();
+  SpeedCtx ctx{kin::KinParams{}, tool};
+  const TrajParams p = params(0.5, tool, &ctx);
+  const std::vector<MotionPoint> pts = eight_points(0.030);
+  auto tr = make(p, pts);
+  Joints q = home();
+  for (int target = 0; target <= 2; ++target) {  // step to point 2
+    ASSERT_TRUE(tr->step_forward(q));
+    const Recording r = play_all(*tr, 100000);
+    ASSERT_TRUE(r.finished);
+    q = r.q.back();
+  }
+  ASSERT_EQ(tr->last_point(), 2);
+  // Guided 3 cm along x (a pose of its own): point 2 takes it, nothing else changes.
+  const Joints moved = joints_at(Vec3(0.18, -0.15, 0.05), Vec3(0.1, 0, 0), tool, pts[2].joints);
+  ASSERT_GT((moved - pts[2].joints).norm(), 1e-3);
+  Joints bad = moved;
+  bad[4] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(tr->replace_joints(2, bad));
+  bad = moved;
+  bad[0] = p.kin.q_max_rad[0] + 0.1;
+  EXPECT_FALSE(tr->replace_joints(2, bad)) << "outside the joint limits";
+  EXPECT_FALSE(tr->replace_joints(8, moved)) << "no point 8";
+  EXPECT_FALSE(tr->replace_joints(-1, moved));
+  ASSERT_TRUE(tr->replace_joints(2, moved));
+  EXPECT_FALSE(tr->at_point()) << "the robot is not known to rest on the new pose";
+  for (int i = 0; i < 8; ++i) {
+    const MotionPoint& m = tr->point(i);
+    EXPECT_EQ(m.joints, i == 2 ? moved : pts[size_t(i)].joints) << i;
+    EXPECT_EQ(m.move, pts[size_t(i)].move) << i;
+    EXPECT_EQ(m.blend_m, pts[size_t(i)].blend_m) << i;
+    EXPECT_EQ(m.speed_mps, pts[size_t(i)].speed_mps) << i;
+    EXPECT_EQ(m.dwell_s, pts[size_t(i)].dwell_s) << i;
+  }
+  // step_back from the old pose goes to point 2 itself, now the new pose.
+  ASSERT_TRUE(tr->step_back(q));
+  Recording r = play_all(*tr, 100000);
+  ASSERT_TRUE(r.finished);
+  q = r.q.back();
+  EXPECT_LT((q - moved).norm(), 1e-12);
+  EXPECT_EQ(tr->last_point(), 2);
+  // Delete point 2 (resting on it): 7 points, the last reached becomes 1, so step_fwd goes to
+  // the old point 3, now index 2.
+  EXPECT_FALSE(tr->remove(7 + 1));
+  ASSERT_TRUE(tr->remove(2));
+  ASSERT_EQ(tr->point_count(), 7);
+  EXPECT_EQ(tr->last_point(), 1);
+  EXPECT_FALSE(tr->at_point());
+  for (int i = 0; i < 7; ++i) EXPECT_EQ(tr->point(i).joints, pts[size_t(i < 2 ? i : i + 1)].joints) << i;
+  ASSERT_TRUE(tr->step_forward(q));
+  r = play_all(*tr, 100000);
+  ASSERT_TRUE(r.finished);
+  EXPECT_LT((r.q.back() - pts[3].joints).norm(), 1e-12);
+  EXPECT_EQ(tr->last_point(), 2);
+  EXPECT_TRUE(tr->at_point());
+  // A point before the last reached: the index follows, the robot still rests on it.
+  ASSERT_TRUE(tr->remove(0));
+  EXPECT_EQ(tr->last_point(), 1);
+  EXPECT_TRUE(tr->at_point());
+  EXPECT_EQ(tr->point(1).joints, pts[3].joints);
+  // Not while a plan is active.
+  ASSERT_TRUE(tr->step_forward(r.q.back()));
+  EXPECT_FALSE(tr->replace_joints(0, moved));
+  EXPECT_FALSE(tr->remove(0));
+  EXPECT_EQ(tr->point_count(), 6);
 }
 
 TEST(Trajectory, StopRampsDownOnThePathAndResumeContinues) {

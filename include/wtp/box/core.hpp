@@ -209,6 +209,8 @@ struct PlaybackStage {
   PlanRefusal refusal{};              ///< the last play / step refused before it moved
   bool refusal_pending = false;       ///< refusal waits for the frame I/O (ProgramEvent::refused)
   double override_pct = 100.0;        ///< playback speed override, percent (log column `override`)
+  int edit_point = -1;                ///< program index touch_up / delete_point act on: the point last
+                                      ///< reached in playback or taught, whichever came last (-1 none)
 };
 
 /// The identification's tour may take no watched point deeper behind a wall than it was at the start.

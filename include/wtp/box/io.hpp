@@ -23,7 +23,7 @@ constexpr int kIoCanRx = 8;                        ///< CAN frames taken per min
 constexpr int kIoCanTx = DiagScheduler::kMaxFramesPerStep;  ///< CAN frames sent per minor frame at most
 constexpr int kIoC4gRx = 4;                        ///< C4G datagrams waiting at most (a FIFO)
 constexpr int kIoC4gTx = 4;                        ///< C4G datagrams sent per minor frame at most
-constexpr int kIoProgramEvents = Recorder::kMaxEventsPerStep + 1;  ///< program events per minor frame (+ a refused play)
+constexpr int kIoProgramEvents = Recorder::kMaxEventsPerStep + 2;  ///< program events per minor frame (+ a refused play, an edit)
 constexpr int kIoSlots = kDiagMaxSlots;            ///< executive slots mirrored for diagnostics
 
 /// One datagram for the controller.

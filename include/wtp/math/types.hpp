@@ -16,12 +16,12 @@ constexpr int kBoxStateCount = 8;
 enum class Enable : uint8_t { released = 0, center = 1, panic = 2, unknown = 3 };
 
 /// Pendant buttons: bit i of a ButtonMask. Buttons 0..5 are bits 0..5 of
-/// byte 1 of the pendant frame, buttons 6..11 bits 0..5 of byte 2.
+/// byte 1 of the pendant frame, buttons 6..13 bits 0..7 of byte 2.
 enum class Button : uint8_t {
   record_point = 0, record_toggle, play, stop, reset, bias,
-  mode, step_fwd, step_back, speed_up, speed_down, identify
+  mode, step_fwd, step_back, speed_up, speed_down, identify, touch_up, delete_point
 };
-constexpr int kButtonCount = 12;
+constexpr int kButtonCount = 14;
 /// Buttons as bits (bit i = Button(i)).
 using ButtonMask = uint16_t;
 /// The bit of one button.
@@ -61,9 +61,10 @@ inline const char* to_string(Enable e) {
 }
 inline const char* to_string(Button b) {
   static const char* const n[] = {"record_point", "record_toggle", "play", "stop", "reset", "bias",
-                                  "mode", "step_fwd", "step_back", "speed_up", "speed_down", "identify"};
+                                  "mode", "step_fwd", "step_back", "speed_up", "speed_down", "identify",
+                                  "touch_up", "delete_point"};
   unsigned i = static_cast<unsigned>(b);
-  return i < 12 ? n[i] : "?";
+  return i < unsigned(kButtonCount) ? n[i] : "?";
 }
 inline const char* to_string(Fault f) {
   static const char* const n[] = {"none", "pendant_lost", "pendant_invalid", "c4g_link", "c4g_drive_off",

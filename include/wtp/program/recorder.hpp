@@ -50,10 +50,15 @@ struct PlanRefusal {
 
 /// Program-file events from the real-time side to the program writer.
 struct ProgramEvent {
-  enum Kind : uint8_t { point = 0, path_start, path_sample, path_stop, flush, refused };
+  enum Kind : uint8_t { point = 0, path_start, path_sample, path_stop, flush, refused, touch_up, delete_point };
   Kind kind = point;  ///< what happened
-  RecordedPoint pt;   ///< the point (joints, TCP) it happened at (refused: the pose the robot stays in)
+  RecordedPoint pt;   ///< the point (joints, TCP) it happened at (refused: the pose the robot stays in;
+                      ///< touch_up: the new pose of the point)
   PlanRefusal refusal{};  ///< kind refused: why (the program file is not touched)
+  /// The point's index in the session's playback program (point: where the taught point was
+  /// appended, -1 not playable; touch_up / delete_point: the point changed, -1 none was chosen).
+  int index = -1;
+  bool applied = false;   ///< touch_up / delete_point: the playback program was changed (else why not: index)
 };
 
 /// Teaching: turns the pendant's record_point / record_toggle edges into
@@ -75,9 +80,9 @@ class Recorder {
     int n = 0;
     auto push = [&](ProgramEvent::Kind k, const RecordedPoint& p) {
       if (n >= cap) return;
+      out[n] = ProgramEvent{};
       out[n].kind = k;
-      out[n].pt = p;
-      out[n++].refusal = PlanRefusal{};
+      out[n++].pt = p;
     };
     if (edges & (1u << unsigned(Button::record_point))) {
       ++points_;

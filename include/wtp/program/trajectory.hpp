@@ -235,6 +235,13 @@ class Trajectory {
   bool load(const MotionPoint* pts, int count, TrajError* err = nullptr, int* bad_point = nullptr);
   /// Appends one point (false when full, invalid or while active).
   bool append(const MotionPoint& pt);
+  /// Touch-up: point i (0 <= i < point_count()) takes joints q, keeping its other fields. False
+  /// (nothing changed) while active, for a bad index, or q not finite or outside the limits. O(1).
+  bool replace_joints(int i, const Joints& q);
+  /// Deletes point i (0 <= i < point_count()); the later points move up one. last_point() follows
+  /// the points: the deleted point itself becomes the one before it (not resting on it). False
+  /// (nothing changed) while active or for a bad index. O(point_count()).
+  bool remove(int i);
   /// Number of points loaded.
   int point_count() const { return plan_.count; }
   /// The loaded point i (0 <= i < point_count()).
