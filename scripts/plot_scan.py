@@ -5,9 +5,14 @@ of that file), with the tolerance band, and the figures: samples, path length,
 points, mm of path per point, the worst sample's distance from the played path.
 
 usage: plot_scan.py --program P.yaml --log L.csv [--tolerance M] [--out DIR] [--name N]
+                    [--touched Q.yaml --touch-log T.csv]
 Writes DIR/N_path.png (top view: samples, points, played path) and
 DIR/N_deviation.png (each sample's distance from the played path, the band
-[0, tolerance]); prints one line of figures.
+[0, tolerance]); prints one line of figures. With --touched (the program
+after a touch-up, config/program.md "Touch-up and delete") and the log of
+that session: which points differ between P and Q and by how much, whether
+their other fields stayed, and how close the robot stopped to the new pose
+in that session's last playback.
 """
 import argparse
 import csv
@@ -36,6 +41,8 @@ def main():
     ap.add_argument("--tolerance", type=float, default=0.002)
     ap.add_argument("--out", default=".")
     ap.add_argument("--name", default="i_scan")
+    ap.add_argument("--touched")
+    ap.add_argument("--touch-log")
     a = ap.parse_args()
     with open(a.program) as f:
         prog = yaml.safe_load(f)
@@ -74,6 +81,38 @@ def main():
     print("scan to program: %d samples, %.3f m, %d points (%.1f mm of path per point), worst sample %.3f mm "
           "from the playback (tolerance %.1f mm)" % (len(path), length, len(pts), 1e3 * length / len(pts),
                                                       1e3 * worst, 1e3 * a.tolerance))
+    if a.touched:
+        touch_figures(prog, a.touched, a.touch_log)
+
+
+def touch_figures(prog, touched_path, log_path):
+    """One line on a touch-up: the points that changed, by how much, what stayed."""
+    with open(touched_path) as f:
+        after = yaml.safe_load(f)
+    before, now = prog.get("points") or [], after.get("points") or []
+    if len(before) != len(now):
+        sys.exit("plot_scan: %s: %d points, %d before the touch-up" % (touched_path, len(now), len(before)))
+    changed = [i for i in range(len(now)) if now[i] != before[i]]
+    if len(changed) != 1:
+        sys.exit("plot_scan: %s: %d points changed (%s), a touch-up changes one" % (touched_path, len(changed), changed))
+    i = changed[0]
+    kept = all(now[i].get(k) == before[i].get(k) for k in ("t", "move", "speed", "blend", "dwell"))
+    moved = math.dist(now[i]["tcp"], before[i]["tcp"])
+    rest = float("nan")
+    if log_path:
+        with open(log_path) as f:
+            rows = list(csv.DictReader(f))
+        runs, prev = [], "none"
+        for r in rows:  # the last row of each stay in playback
+            if r["state"] != "playback" and prev == "playback":
+                runs.append(last)
+            prev, last = r["state"], r
+        if runs:
+            q = [float(runs[-1]["q%d" % k]) for k in range(1, 7)]
+            rest = max(abs(q[k] - now[i]["joints"][k]) for k in range(6))
+    print("touch-up: point %d of %d moved %.1f mm, its t/move/speed/blend/dwell %s, the other %d points identical; "
+          "the last step stopped %.2g rad from its new joints" % (i, len(now), 1e3 * moved,
+                                                                  "kept" if kept else "CHANGED", len(now) - 1, rest))
 
 
 if __name__ == "__main__":

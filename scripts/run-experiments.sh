@@ -39,6 +39,8 @@ run g_identify --tool-out "$out/tool.yaml" --force
 # continuous recording on, reduced to its significant points when the recording ends, played back.
 run i_scan --program-out "$out/i_program.yaml" --force
 run i_play --program-in "$out/i_program.yaml"
+# ... and a touch-up of one of its points (config/program.md, "Touch-up and delete").
+run i_touch --program-in "$out/i_program.yaml" --program-out "$out/i_touched.yaml" --force
 
 echo "== plots"
 for n in a_free_motion b_walls c_speed_limit d_teach d_play e_guidance g_identify; do
@@ -48,6 +50,7 @@ done
   --out "$out" | sed 's/^/  /'
 /usr/bin/python3 scripts/plot_scan.py --program "$out/i_program.yaml" --log "$out/i_play.csv" \
   --tolerance "$(/usr/bin/python3 -c 'import yaml,sys; print(yaml.safe_load(open(sys.argv[1]))["program"].get("path_tolerance", 0.002))' "$cfg")" \
+  --touched "$out/i_touched.yaml" --touch-log "$out/i_touch.csv" \
   --out "$out" --name i_scan | tee "$out/i_scan.figures.txt" | sed 's/^/  /'
 # The operator in the loop (config/operator.md, "Stability observer", "Variable damping with a hand"):
 # the stability map and the damping experiment, build/stability/.

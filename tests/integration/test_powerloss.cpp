@@ -11,6 +11,10 @@
 //      100 kills; each surviving file must be a prefix (exactly, bit for bit) of
 //      the program of an unkilled run; the temporaries the kills leave are removed by
 //      the next run (a final run to its end leaves none).
+//   3. build/wtp sim --program-in P --program-out Q on a touch-up session
+//      (config/scenarios/i_touch.yaml, Q starting as a copy of P): 40 kills;
+//      Q must hold either P's points or the points after the touch-up, never
+//      anything else.
 #include <gtest/gtest.h>
 
 #include <dirent.h>
@@ -273,6 +277,82 @@ TEST(PowerLoss, WtpKilledWhileTeachingLeavesTheOldOrANewCompleteProgram) {
   EXPECT_EQ(broken, 0);
   EXPECT_GE(kills, 50) << "most kills hit a running process";
   EXPECT_GT(replaced, 10);
+  testsupport::remove_tree(dir);
+}
+
+// A touch-up rewrites the program at once: a kill at any moment leaves the old program or the new one.
+TEST(PowerLoss, WtpKilledAroundATouchUpLeavesTheOldOrTheNewProgram) {
+  const std::string wtp = testsupport::wtp_binary();
+  ASSERT_EQ(::access(wtp.c_str(), X_OK), 0) << wtp << " is not built";
+  const std::string dir = testsupport::make_temp_dir("powerloss_touch");
+  ASSERT_FALSE(dir.empty());
+  const std::string in = dir + "/scanned.yaml", ref_path = dir + "/touched_ref.yaml";
+  auto sim = [&](const std::string& scen, std::vector<std::string> extra) {
+    std::vector<std::string> a{wtp, "sim", "--config", "config/cell.yaml", "--scenario", scen, "--seed", "1", "--quiet"};
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+  std::string out;
+  ASSERT_EQ(testsupport::run_process(sim("config/scenarios/i_scan.yaml", {"--program-out", in}), &out), 0) << out;
+  const auto touch_argv = [&](const std::string& q) {
+    return sim("config/scenarios/i_touch.yaml", {"--program-in", in, "--program-out", q, "--force"});
+  };
+  const auto w0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(testsupport::run_process(touch_argv(ref_path), &out), 0) << out;
+  const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
+  Program old_p, new_p;
+  Diagnostics d;
+  ASSERT_TRUE(load_program(in, old_p, d)) << d.str();
+  ASSERT_TRUE(load_program(ref_path, new_p, d)) << d.str();
+  ASSERT_EQ(old_p.points.size(), new_p.points.size());
+  int differ = 0;
+  for (size_t k = 0; k < old_p.points.size(); ++k) differ += same_point(old_p.points[k], new_p.points[k]) ? 0 : 1;
+  ASSERT_EQ(differ, 1) << "the touch-up changes one point";
+  auto same_points = [](const Program& a, const Program& b) {
+    if (a.points.size() != b.points.size()) return false;
+    for (size_t k = 0; k < a.points.size(); ++k)
+      if (!same_point(a.points[k], b.points[k])) return false;
+    return true;
+  };
+  const std::string wdir = dir + "/out";  // the program alone: every other name there is a leftover
+  ASSERT_EQ(::mkdir(wdir.c_str(), 0755), 0);
+  const std::string name = "program.yaml", path = wdir + "/" + name;
+  const std::string old_text = testsupport::read_text(in);
+  std::mt19937_64 rng(4242);
+  int kills = 0, old_kept = 0, new_seen = 0, broken = 0;
+  for (int i = 0; i < 40; ++i) {
+    {  // Q starts as a copy of P
+      std::FILE* f = std::fopen(path.c_str(), "wb");
+      ASSERT_NE(f, nullptr);
+      ASSERT_EQ(std::fwrite(old_text.data(), 1, old_text.size(), f), old_text.size());
+      std::fclose(f);
+    }
+    const double delay = double(rng() % 1000000) * 1e-6 * 1.1 * run_s;
+    const pid_t pid = spawn(touch_argv(path));
+    ASSERT_GT(pid, 0);
+    kills += kill_after(pid, delay);
+    std::vector<std::string> bad;
+    leftovers(wdir, name, bad, true);
+    for (const std::string& b : bad) ADD_FAILURE() << "kill " << i << ": left " << b;
+    Program p;
+    Diagnostics dd;
+    if (!load_program(path, p, dd)) {
+      ++broken;
+      ADD_FAILURE() << "kill " << i << " after " << delay << " s: " << dd.str();
+      continue;
+    }
+    if (same_points(p, old_p)) ++old_kept;
+    else if (same_points(p, new_p)) ++new_seen;
+    else {
+      ++broken;
+      ADD_FAILURE() << "kill " << i << " after " << delay << " s: neither the old nor the new program";
+    }
+  }
+  std::printf("touch-up: %d kills (%d of a running process) within %.2f s runs: %d old program, %d new, %d other\n",
+              40, kills, run_s, old_kept, new_seen, broken);
+  EXPECT_EQ(broken, 0);
+  EXPECT_GT(old_kept, 0);
+  EXPECT_GT(new_seen, 0);
   testsupport::remove_tree(dir);
 }
 

@@ -334,6 +334,98 @@ TEST(ScenarioD, TeachThreePointsWriteTheFileAndPlayThemBack) {
   testsupport::remove_tree(dir);
 }
 
+// The rows of a run log (config/log.md: comma-separated, a header row, no quoting).
+std::vector<std::vector<std::string>> csv_rows(const std::string& path) {
+  std::vector<std::vector<std::string>> rows;
+  const std::string text = testsupport::read_text(path);
+  size_t b = 0;
+  while (b < text.size()) {
+    size_t e = text.find('\n', b);
+    if (e == std::string::npos) e = text.size();
+    std::vector<std::string> cells;
+    size_t c = b;
+    while (c <= e) {
+      size_t n = text.find(',', c);
+      if (n == std::string::npos || n > e) n = e;
+      cells.push_back(text.substr(c, n - c));
+      c = n + 1;
+    }
+    rows.push_back(cells);
+    b = e + 1;
+  }
+  return rows;
+}
+
+// (i) scan to program, the touch-up: on the program i_scan recorded, i_touch steps to point 3,
+// guides the TCP away and presses touch_up. The file written (--program-out) differs from the
+// one played (--program-in) in point 3 only: its joints are the references the log shows at the
+// press, its time and fields stay; the step after it stops on the new pose.
+TEST(ScenarioI, TouchUpChangesThatPointOnlyAndTheRobotStepsToItsNewPose) {
+  const std::string dir = testsupport::make_temp_dir("touch");
+  ASSERT_FALSE(dir.empty());
+  const std::string in = dir + "/program.yaml", outp = dir + "/touched.yaml", log = dir + "/i_touch.csv";
+  std::string out;
+  ASSERT_EQ(testsupport::run_process({testsupport::wtp_binary(), "sim", "--config", kCell, "--scenario",
+                                      "config/scenarios/i_scan.yaml", "--program-out", in, "--seed", "1"},
+                                     &out),
+            0)
+      << out;
+  ASSERT_EQ(testsupport::run_process({testsupport::wtp_binary(), "sim", "--config", kCell, "--scenario",
+                                      "config/scenarios/i_touch.yaml", "--program-in", in, "--program-out", outp,
+                                      "--log", log, "--seed", "1"},
+                                     &out),
+            0)
+      << out;
+  Program a, b;
+  Diagnostics d;
+  ASSERT_TRUE(load_program(in, a, d)) << d.str();
+  ASSERT_TRUE(load_program(outp, b, d)) << d.str();
+  ASSERT_EQ(a.points.size(), b.points.size());
+  ASSERT_GT(a.points.size(), 4u);
+  EXPECT_EQ(a.path.size(), b.path.size());
+  for (size_t i = 0; i < a.points.size(); ++i) {
+    const ProgramPoint &x = a.points[i], &y = b.points[i];
+    EXPECT_EQ(x.t_s, y.t_s) << i;
+    EXPECT_EQ(x.move, y.move) << i;
+    EXPECT_EQ(x.speed_mps, y.speed_mps) << i;
+    EXPECT_EQ(x.blend_m, y.blend_m) << i;
+    EXPECT_EQ(x.dwell_s, y.dwell_s) << i;
+    if (i != 3) {
+      EXPECT_EQ(x.joints, y.joints) << "point " << i << " is not the one touched up";
+      EXPECT_EQ(x.tcp, y.tcp) << i;
+    }
+  }
+  const double moved_m = (b.points[3].tcp - a.points[3].tcp).norm();
+  EXPECT_GT(moved_m, 0.005) << "guided away before the touch-up";
+  // The log: the references at the press (9.5 s; the robot has come to rest) are the new joints,
+  // and the last stay in playback (the step forward after a step back) ends on them.
+  const std::vector<std::vector<std::string>> rows = csv_rows(log);
+  ASSERT_GT(rows.size(), 100u);
+  const std::vector<std::string>& head = rows[0];
+  auto col = [&](const std::string& n) {
+    for (size_t k = 0; k < head.size(); ++k)
+      if (head[k] == n) return k;
+    ADD_FAILURE() << "no column " << n;
+    return size_t(0);
+  };
+  const size_t ct = col("t"), cs = col("state"), cq = col("q1");
+  double at_press = 1e9, at_rest = 1e9;
+  std::string last_state;
+  for (size_t r = 1; r < rows.size(); ++r) {
+    const double t = std::stod(rows[r][ct]);
+    double dq = 0;
+    for (int k = 0; k < 6; ++k) dq = std::max(dq, std::abs(std::stod(rows[r][cq + size_t(k)]) - b.points[3].joints[k]));
+    if (t >= 9.49 && t <= 9.56) at_press = std::min(at_press, dq);
+    if (last_state == "playback" && rows[r][cs] != "playback") at_rest = dq;  // the row after each stay
+    last_state = rows[r][cs];
+  }
+  EXPECT_LT(at_press, 1e-6) << "the new joints are the references sent at the press";
+  EXPECT_LT(at_rest, 1e-6) << "the step after the touch-up stops on the new pose";
+  std::printf("i_touch: point 3 of %zu moved %.1f mm; references at the press %.1e rad, step end %.1e rad from it\n",
+              b.points.size(), 1e3 * moved_m, at_press, at_rest);
+  testsupport::remove_tree(dir);
+}
+
 // (i) scan to program: a half circle walked with a continuous recording on
 // becomes at most one point per 20 mm of path, and the box's playback of the
 // file passes within program.path_tolerance + 0.5 mm of every recorded sample.
