@@ -115,3 +115,59 @@ TEST(StabilityLoop, OrdinaryWalkThroughNeverAdapts) {
 
 }  // namespace
 }  // namespace wtp
+
+namespace wtp {
+namespace {
+
+// Voluntary steps of the operator's force at P (tests/support/stability_lab.hpp,
+// step_scenario): a hard push (the whole force within one cycle) and an abrupt
+// release (let go within one cycle, the tool still moving), 20, 40 and 60 N in
+// five directions, on a 0.5 kg virtual tool and on the default one. The sensor
+// sees them in range: P is 0.10 m below S (the flange points down), so a force
+// F at P makes |F| <= 60 N (130 N) and a torque at S of 0.10 m x F_horizontal,
+// at most 6 N m (10 N m). A step is not an oscillation: adapt stays exactly 1.
+struct StepCase {
+  double mass_kg;
+  double force_n;
+  Vec3 dir;
+  lab::StepKind kind;
+};
+
+std::vector<StepCase> step_cases(double default_kg) {
+  const Vec3 dirs[] = {Vec3(1, 0, 0), Vec3(0, -1, 0), Vec3(0, 0, 1), Vec3(0, 0, -1),
+                       Vec3(-1, 1, 0).normalized()};
+  std::vector<StepCase> v;
+  for (double m : {0.5, default_kg})
+    for (double f : {20.0, 40.0, 60.0})
+      for (const Vec3& d : dirs)
+        for (lab::StepKind k : {lab::StepKind::push, lab::StepKind::release}) v.push_back(StepCase{m, f, d, k});
+  return v;
+}
+
+TEST(StabilityLoop, VoluntaryStepsNeverAdapt) {
+  const Config cfg = base_config();
+  constexpr double kGraspOffsetM = 0.10;  // config/cell.yaml tool.grasp: P 0.10 m along S's z
+  int runs = 0, acted = 0;
+  for (const StepCase& c : step_cases(cfg.virtual_tool.mass)) {
+    const Vec3 f = c.force_n * c.dir;
+    ASSERT_LE(f.norm(), 130.0);
+    ASSERT_LE(kGraspOffsetM * Vec3(f.x(), f.y(), 0).norm(), 10.0) << "torque at S within range";
+    lab::StepResult r;
+    std::string err;
+    ASSERT_TRUE(lab::run_step(cfg, c.mass_kg, f, c.kind, 3.5, r, &err)) << err;
+    ++runs;
+    const char* kind = c.kind == lab::StepKind::push ? "push" : "release";
+    if (r.adapt_max != 1.0) ++acted;
+    std::printf("[ step ] %5.1f kg %4.0f N along (%5.2f %5.2f %5.2f) %-7s: adapt max %.3f, above 1 for %.3f s, "
+                "index max %.2f, moved %.3f m%s\n",
+                c.mass_kg, c.force_n, c.dir.x(), c.dir.y(), c.dir.z(), kind, r.adapt_max, r.adapt_above_s,
+                r.index_max, r.moved_m, r.fault ? " FAULT" : "");
+    EXPECT_EQ(r.adapt_max, 1.0) << c.mass_kg << " kg, " << c.force_n << " N " << kind;
+    EXPECT_FALSE(r.fault) << c.mass_kg << " kg, " << c.force_n << " N " << kind;
+    EXPECT_GT(r.moved_m, 0.005) << "the step really moved the tool";
+  }
+  std::printf("[ step ] %d runs, %d with adapt > 1\n", runs, acted);
+}
+
+}  // namespace
+}  // namespace wtp

@@ -154,6 +154,53 @@ bool run_grip(const Config& base, double mass_kg, double stiffness_npm, bool obs
   return true;
 }
 
+// ---------------------------------------------------------------- voluntary steps
+
+Scenario step_scenario(const Vec3& force_n, StepKind kind, double duration_s) {
+  Scenario s;
+  s.duration = duration_s;
+  s.initial_joints = start_joints();
+  s.noise.force = 0.05;
+  s.noise.torque = 0.002;
+  s.enabling.push_back(EnableKey{0.0, Enable::released});
+  s.enabling.push_back(EnableKey{0.3, Enable::center});
+  const Vec3 zero = Vec3::Zero();
+  auto key = [&s](double t, const Vec3& f) { s.operator_keys.push_back(OperatorKey{t, f, Vec3::Zero()}); };
+  if (kind == StepKind::push) {
+    key(kStepS - kDt, zero);  // one cycle from nothing to the whole force
+    key(kStepS, force_n);
+    key(kStepS + kStepHoldS, force_n);
+    key(kStepS + kStepHoldS + kStepEaseS, zero);
+  } else {
+    key(kStepS - kStepEaseS, zero);
+    key(kStepS, force_n);
+    key(kStepS + kStepHoldS, force_n);
+    key(kStepS + kStepHoldS + kDt, zero);  // let go within one cycle
+  }
+  s.source = kind == StepKind::push ? "step_push" : "step_release";
+  return s;
+}
+
+bool run_step(const Config& base, double mass_kg, const Vec3& force_n, StepKind kind, double duration_s,
+              StepResult& out, std::string* err) {
+  Config cfg = base;
+  cfg.virtual_tool.mass = mass_kg;
+  const Scenario sc = step_scenario(force_n, kind, duration_s);
+  testsupport::SimRig rig;
+  if (!rig.init(cfg, sc, 1, nullptr, err, false)) return false;
+  rig.run();
+  out = StepResult{};
+  const Vec3 p0 = grasp_point(cfg, start_joints());
+  for (const CycleRecord& r : rig.records()) {
+    out.adapt_max = std::max(out.adapt_max, r.adapt);
+    if (r.adapt > 1.0) out.adapt_above_s += kDt;
+    out.index_max = std::max(out.index_max, r.stability);
+    out.moved_m = std::max(out.moved_m, (grasp_point(cfg, actual_joints(r)) - p0).norm());
+    out.fault = out.fault || r.fault != Fault::none;
+  }
+  return true;
+}
+
 // ---------------------------------------------------------------- the damping experiment
 
 const char* to_string(DampingLaw l) {

@@ -74,6 +74,30 @@ constexpr double kOnsetN = 1.0;
 bool run_grip(const Config& base, double mass_kg, double stiffness_npm, bool observer, double duration_s,
               CellResult& out, std::string* err, std::vector<CycleRecord>* records = nullptr);
 
+// ---------------------------------------------------------------- voluntary steps
+
+/// A voluntary step of the operator's force at P (a wrench list, no hand):
+/// from rest, the device at center at 0.3 s; a hard push is a step up to
+/// force_n at kStepS held kStepHoldS then let go slowly (over kStepEaseS);
+/// an abrupt release is the same force reached slowly (over kStepEaseS, ending
+/// at kStepS) and let go at once after kStepHoldS. "At once" is one control
+/// cycle. Sensor noise as in the map's cells.
+enum class StepKind : uint8_t { push = 0, release };
+Scenario step_scenario(const Vec3& force_n, StepKind kind, double duration_s);
+constexpr double kStepS = 1.0, kStepHoldS = 0.4, kStepEaseS = 0.5;
+
+/// What the observer did during a step run.
+struct StepResult {
+  double adapt_max = 1;      ///< largest adapt
+  double adapt_above_s = 0;  ///< total time with adapt > 1, s
+  double index_max = 0;      ///< largest index
+  double moved_m = 0;        ///< largest distance of P from its start (the push really moved the tool)
+  bool fault = false;
+};
+/// Runs the step scenario on the base configuration with virtual_tool.mass = mass_kg.
+bool run_step(const Config& base, double mass_kg, const Vec3& force_n, StepKind kind, double duration_s,
+              StepResult& out, std::string* err);
+
 // ---------------------------------------------------------------- the damping experiment
 
 /// The friction laws compared: constant at d_min, constant at d_max, eq (8) between them.
