@@ -1,4 +1,4 @@
-// The stability observer (include/wtp/control/stability.hpp; README, "Stability observer").
+// The stability observer (include/wtp/control/stability.hpp; config/operator.md, "Stability observer").
 #include "wtp/control/stability.hpp"
 
 #include <algorithm>
@@ -20,6 +20,38 @@ Vec3 band_step(const StabilityParams& p, const Vec3& x, BandState& s) {
   s.z2 = h.b2 * x - h.a2 * y;
   s.y += p.lp_alpha * (y - s.y);
   return s.y;
+}
+
+// Lobes of the band force, per axis: a crossing (with a hysteresis of a
+// quarter of the axis' band RMS) closes the lobe under way, whose height is
+// pushed into the short history with the crossing's tick.
+void track_lobes(const Vec3& fb, StabilityState& st) {
+  for (int i = 0; i < 3; ++i) {
+    const double h = 0.25 * std::sqrt(std::max(0.0, st.f2_axis[i]));
+    const signed char side = fb[i] > h ? 1 : (fb[i] < -h ? -1 : 0);
+    if (side != 0 && st.sign[i] != 0 && side != st.sign[i]) {
+      for (int k = 0; k + 1 < kLobes; ++k) st.lobe_n(i, k) = st.lobe_n(i, k + 1);
+      st.lobe_n(i, kLobes - 1) = st.peak_n[i];
+      for (int k = 0; k < kLobes; ++k) st.cross_tick(i, k) = st.cross_tick(i, k + 1);
+      st.cross_tick(i, kLobes) = st.tick;
+      st.peak_n[i] = 0.0;
+    }
+    if (side != 0) st.sign[i] = side;
+    st.peak_n[i] = std::max(st.peak_n[i], std::abs(fb[i]));
+  }
+}
+
+// The newest lobes of the main axis in a row reaching kLobeShare of its
+// present amplitude (sqrt(2) RMS), and whether that is a sustained
+// oscillation in the band: all kLobes of them, their kLobes + 1 crossings
+// within kLobes + 1 of the band's longest half-periods.
+int judge_lobes(const StabilityParams& p, const StabilityState& st, int axis, bool& oscillating) {
+  const double floor_n = kLobeShare * std::sqrt(2.0 * std::max(0.0, st.f2_axis[axis]));
+  int n = 0;
+  while (n < kLobes && st.lobe_n(axis, kLobes - 1 - n) >= floor_n && st.lobe_n(axis, kLobes - 1 - n) > 0.0) ++n;
+  const double span_s = double(uint32_t(st.tick - st.cross_tick(axis, 0))) * p.dt_s;
+  oscillating = n == kLobes && span_s <= double(kLobes + 1) / (2.0 * p.spec.band_lo_hz);
+  return n;
 }
 
 }  // namespace
@@ -73,15 +105,9 @@ void stability_step(const StabilityParams& p, const StabilityInputs& in, double 
     st.power_w += a * (fb.dot(vb) - st.power_w);
     st.f2 += a * (fb.squaredNorm() - st.f2);
     st.v2 += a * (vb2 - st.v2);
-    // Zero crossings per axis, with a hysteresis of a quarter of the axis' band RMS.
-    for (int i = 0; i < 3; ++i) {
-      st.f2_axis[i] += a * (fb[i] * fb[i] - st.f2_axis[i]);
-      const double h = 0.25 * std::sqrt(std::max(0.0, st.f2_axis[i]));
-      const signed char side = fb[i] > h ? 1 : (fb[i] < -h ? -1 : 0);
-      const bool crossed = side != 0 && st.sign[i] != 0 && side != st.sign[i];
-      if (side != 0) st.sign[i] = side;
-      st.crossings[i] += (crossed ? 1.0 : 0.0) - a * st.crossings[i];
-    }
+    st.f2_axis += a * (fb.cwiseProduct(fb) - st.f2_axis);
+    ++st.tick;
+    track_lobes(fb, st);
     if (st.samples < 1000000) ++st.samples;
   }
   // The first window after a reset is the filters' own start-up: not judged.
@@ -90,8 +116,7 @@ void stability_step(const StabilityParams& p, const StabilityInputs& in, double 
   out.index = std::isfinite(index) ? std::min(index, 1e6) : 0.0;
   int axis = 0;
   st.f2_axis.maxCoeff(&axis);
-  out.crossings = st.crossings[axis];
-  out.oscillating = out.crossings >= s.band_lo_hz * s.window_s;
+  out.lobes = judge_lobes(p, st, axis, out.oscillating);
   out.detected = out.index >= 1.0 && out.oscillating;
   out.power_w = st.power_w;
   out.f_rms_n = std::sqrt(std::max(0.0, st.f2));

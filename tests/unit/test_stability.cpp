@@ -8,6 +8,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <random>
 
 #include "wtp/control/stability.hpp"
 
@@ -153,18 +154,140 @@ TEST(Stability, AStepIsNotAnOscillation) {
     stability_step(p, in, kDt, r.st, r.out);
     r.t += kDt;
     index_max = std::max(index_max, r.out.index);
-    crossings_max = std::max(crossings_max, r.out.crossings);
+    crossings_max = std::max(crossings_max, double(r.out.lobes));
     EXPECT_FALSE(r.out.detected) << r.t;
     EXPECT_EQ(r.out.adapt, 1.0);
   }
   EXPECT_GT(index_max, 10.0) << "the burst is far above the threshold";
-  EXPECT_LT(crossings_max, s.band_lo_hz * s.window_s);
-  // A 30 Hz oscillation crosses zero 60 times a second: 6 in a 0.1 s window.
+  EXPECT_LT(crossings_max, double(kLobes)) << "a single lobe";
+  // A 30 Hz oscillation: every lobe at its full height.
   Obs q;
   drive(p, q, 30.0, 10.0, 0.05, kPiS, 1.0);
   EXPECT_TRUE(q.out.oscillating);
-  EXPECT_NEAR(q.out.crossings, 60.0 * s.window_s, 0.6);
+  EXPECT_EQ(q.out.lobes, kLobes);
   EXPECT_TRUE(q.out.detected);
+}
+
+namespace {
+
+// The voluntary step of a closed loop, open-loop: the operator's force steps
+// by dF at t0 (over one cycle) on top of sensor noise (0.05 N RMS per axis,
+// as the map's cells); P's velocity answers dV later through the position
+// loop, modelled as a transport delay d then a first-order lag tau:
+// v(t) = V0 + dV (1 - exp(-(t - t0 - d) / tau)) for t > t0 + d.
+struct StepRun {
+  double index_max = 0;
+  int lobes_max = 0;  ///< most lobes in a row while the index is >= 1
+  bool detected = false;
+  double adapt_max = 1;
+};
+
+StepRun step_run(const StabilityParams& p, double F0, double dF, double V0, double dV, uint32_t seed) {
+  const double t0 = 1.0, d = 0.010, tau = 0.010;
+  std::mt19937 gen(seed);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  Obs r;
+  StepRun o;
+  for (int k = 0; k < int(3.0 / kDt); ++k) {
+    StabilityInputs in;
+    const double u = r.t - t0 - d;
+    in.force_w_n = Vec3(F0 + (r.t >= t0 ? dF : 0.0) + noise(gen), noise(gen), noise(gen));
+    in.v_P_mps = Vec3(V0 + (u > 0 ? dV * (1.0 - std::exp(-u / tau)) : 0.0), 0, 0);
+    stability_step(p, in, kDt, r.st, r.out);
+    r.t += kDt;
+    if (r.t > t0) {
+      o.index_max = std::max(o.index_max, r.out.index);
+      if (r.out.index >= 1.0) o.lobes_max = std::max(o.lobes_max, r.out.lobes);  // lobes while the power is high
+    }
+    o.detected = o.detected || r.out.detected;
+    o.adapt_max = std::max(o.adapt_max, r.out.adapt);
+  }
+  return o;
+}
+
+// First cycle (s after t0) at which a 30 Hz anti-phase oscillation F sin, -V sin starting at t0
+// (amplitude growing by `growth` per period, on top of the same noise) is detected; -1 never.
+double detect_after(const StabilityParams& p, double F, double V, double growth, double t0, uint32_t seed) {
+  std::mt19937 gen(seed);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  const double f_hz = 30.0;
+  Obs r;
+  for (int k = 0; k < int((t0 + 1.0) / kDt); ++k) {
+    StabilityInputs in;
+    const double u = r.t - t0;
+    const double g = u > 0 ? std::pow(growth, u * f_hz) : 0.0;
+    const double x = g * std::sin(2 * kPiS * f_hz * u);
+    in.force_w_n = Vec3(F * x + noise(gen), noise(gen), noise(gen));
+    in.v_P_mps = Vec3(-V * x, 0, 0);
+    stability_step(p, in, kDt, r.st, r.out);
+    r.t += kDt;
+    if (r.out.detected) return r.t - t0;
+  }
+  return -1;
+}
+
+}  // namespace
+
+// A hard push and an abrupt release (60 N within one cycle, the tool answering 0.25 m/s 10 ms
+// later): the band power of the transient is above the threshold (the index alone would adapt),
+// but the band force makes one lobe, far above the noise before it and the high-pass's
+// undershoot after it: never a sustained oscillation, adapt stays 1. Five noise seeds each.
+TEST(Stability, AVoluntaryPushAndReleaseAreNotDetected) {
+  const StabilityParams p = make_stability(StabilitySpec{}, kDt);
+  for (uint32_t seed = 1; seed <= 5; ++seed) {
+    const StepRun push = step_run(p, 0.0, 60.0, 0.0, 0.25, seed);
+    EXPECT_GT(push.index_max, 1.0) << "the push's transient makes band power above the threshold";
+    EXPECT_LT(push.lobes_max, kLobes);
+    EXPECT_FALSE(push.detected) << "push, seed " << seed;
+    EXPECT_EQ(push.adapt_max, 1.0);
+    const StepRun release = step_run(p, 60.0, -60.0, 0.25, -0.25, seed);
+    EXPECT_GT(release.index_max, 1.0) << "the release's transient too";
+    EXPECT_LT(release.lobes_max, kLobes);
+    EXPECT_FALSE(release.detected) << "release, seed " << seed;
+    EXPECT_EQ(release.adapt_max, 1.0);
+  }
+}
+
+// A ringing that dies out (30 Hz, each half-cycle 0.3 of the one before, the robot side
+// generating: anti-phase) is not sustained: its lobes fall under half the amplitude at once.
+TEST(Stability, ADecayingRingingIsNotDetected) {
+  const StabilityParams p = make_stability(StabilitySpec{}, kDt);
+  Obs r;
+  const double f_hz = 30.0, per_half = 0.3, t0 = 0.5;
+  const double sigma = -2.0 * f_hz * std::log(per_half);  // e^{-sigma / (2 f)} = per_half
+  double index_max = 0;
+  for (int k = 0; k < int(2.0 / kDt); ++k) {
+    StabilityInputs in;
+    const double u = r.t - t0;
+    const double x = u > 0 ? std::exp(-sigma * u) * std::sin(2 * kPiS * f_hz * u) : 0.0;
+    in.force_w_n = Vec3(60.0 * x, 0, 0);
+    in.v_P_mps = Vec3(-0.3 * x, 0, 0);
+    stability_step(p, in, kDt, r.st, r.out);
+    r.t += kDt;
+    index_max = std::max(index_max, r.out.index);
+    EXPECT_FALSE(r.out.detected) << r.t;
+  }
+  EXPECT_GT(index_max, 1.0) << "the ringing generates band power above the threshold";
+  EXPECT_EQ(r.out.adapt, 1.0);
+}
+
+// A sustained oscillation is detected once it has made kLobes lobes: 30 Hz, steady or growing
+// (x1.5 a period), index well above 1, starting on a settled observer. The lobes take
+// kLobes + 1 half-periods (83 ms at 30 Hz) counted from the first crossing past the
+// hysteresis; the detection lies between kLobes half-periods and 120 ms after the start.
+TEST(Stability, ASustainedOscillationIsDetectedWithinTwoPeriods) {
+  const StabilityParams p = make_stability(StabilitySpec{}, kDt);
+  const double half = 1.0 / 60.0;
+  for (uint32_t seed = 1; seed <= 3; ++seed) {
+    for (double growth : {1.0, 1.5}) {
+      const double F = growth > 1.0 ? 2.0 : 10.0, V = growth > 1.0 ? 0.02 : 0.05;
+      const double t = detect_after(p, F, V, growth, 1.0, seed);
+      std::printf("[ detect ] 30 Hz, growth %.1f a period, seed %u: detected %.0f ms after the start\n", growth, seed,
+                  1e3 * t);
+      EXPECT_GE(t, kLobes * half) << "two periods first";
+      EXPECT_LT(t, 0.120) << "growth " << growth << ", seed " << seed;
+    }
+  }
 }
 
 TEST(Stability, HoldThenRelaxTowardsTheFloorThenOne) {

@@ -1,11 +1,12 @@
-// Layer 2: the stability observer of the walk-through (README, "Stability
-// observer"). The operator closes a loop outside the robot's position control
+// Layer 2: the stability observer of the walk-through (config/operator.md,
+// "Stability observer"). The operator closes a loop outside the robot's position control
 // (paper, section 3, Fig. 2); with a stiff grip, a light virtual tool or the
 // position loop's bandwidth and delay, that loop can oscillate. The observer
 // watches the power flowing through the operator's port in the band of such
 // an oscillation and, when the robot side generates it, makes the virtual
-// tool heavier and more damped by a factor `adapt` until the oscillation is
-// gone, then relaxes back to 1.
+// tool heavier and more damped by a factor `adapt` (on m of eq (6), the
+// inertia of eq (7) and the friction D(|v|) of eqs (8)-(9)) until the
+// oscillation is gone, then relaxes back to 1.
 //
 // The test is a band-limited passivity observer (after Hannaford and Ryu):
 // with f the operator's force on P and v P's actual velocity (from the
@@ -22,12 +23,21 @@
 // the threshold. The index is max(0, -P_b) / threshold_w: 0 when nothing is
 // generated, 1 at the threshold.
 //
-// An instability is an oscillation: detection also needs the band force to
-// oscillate, i.e. its component on the axis carrying the most band force
-// crosses zero (with a hysteresis of a quarter of its RMS) at a rate of at
-// least band_lo_hz (counted over window_s). A step of the force (a push, a
-// sensor fault ending) makes a short burst of band power but crosses zero
-// once or twice: it is not an oscillation.
+// An instability is a sustained oscillation: detection also needs the band
+// force on the axis carrying the most of it to swing to and fro, half-cycle
+// after half-cycle, at the height it has now. A half-cycle (a lobe) runs from
+// one zero crossing of that force to the next (hysteresis a quarter of its
+// RMS); its height is the largest |f_b| inside it. The force oscillates when
+// the last kLobes lobes (two periods) all reach kLobeShare of the amplitude
+// the band force has now (sqrt(2) times its RMS over window_s) and the last
+// kLobes + 1 crossings span at most kLobes + 1 of the band's longest
+// half-periods, 1 / (2 band_lo_hz). A growing or steady oscillation passes;
+// a voluntary step does not: a push or an abrupt release (or a sensor fault
+// ending) puts a single lobe into the band, tens of times the sensor noise,
+// and the 2nd-order high-pass rings out with one undershoot of a few per
+// cent of it, so the lobes before it (the noise) and after it stay far below
+// its amplitude. A ringing that dies out within a couple of half-cycles fails
+// the same way.
 //
 // Pure: no I/O, no clock (time passed in), no allocation, no exceptions.
 #pragma once
@@ -59,6 +69,11 @@ struct Biquad {
   double b0 = 1, b1 = 0, b2 = 0, a1 = 0, a2 = 0;
 };
 
+/// Lobes (half-cycles of the band force) judged: two periods of the oscillation.
+constexpr int kLobes = 4;
+/// Share of the band force's present amplitude (sqrt(2) RMS) every judged lobe must reach.
+constexpr double kLobeShare = 0.5;
+
 /// Boot-time parameters: the spec and the filters for the control period.
 struct StabilityParams {
   StabilitySpec spec{};
@@ -84,8 +99,11 @@ struct StabilityState {
   double power_w = 0.0;      ///< exponential average of f_b . v_b, W
   double f2 = 0.0, v2 = 0.0; ///< averages of |f_b|^2 (N^2), |v_b|^2 (m^2/s^2)
   Vec3 f2_axis = Vec3::Zero();     ///< per-axis averages of f_b^2, N^2
-  Vec3 crossings = Vec3::Zero();   ///< per-axis zero crossings of f_b, averaged count over window_s
   Eigen::Matrix<signed char, 3, 1> sign = Eigen::Matrix<signed char, 3, 1>::Zero();  ///< last side (+1/-1, 0 none)
+  Vec3 peak_n = Vec3::Zero();      ///< per axis, largest |f_b| of the lobe under way, N
+  Eigen::Matrix<double, 3, kLobes> lobe_n = Eigen::Matrix<double, 3, kLobes>::Zero();  ///< heights of the last lobes, newest last, N
+  Eigen::Matrix<uint32_t, 3, kLobes + 1> cross_tick = Eigen::Matrix<uint32_t, 3, kLobes + 1>::Zero();  ///< ticks of the last crossings, newest last
+  uint32_t tick = 0;         ///< samples filtered since reset (wraps; only differences are used)
   double ln_adapt = 0.0;     ///< ln(adapt) >= 0
   double ln_floor = 0.0;     ///< ln of the floor adapt relaxes to, >= 0
   double quiet_s = 0.0;      ///< time since the index was last >= 0.5
@@ -106,8 +124,8 @@ struct StabilityOutputs {
   double power_w = 0.0;   ///< P_b, W (the operator's mean band power into the robot)
   double f_rms_n = 0.0;   ///< band force RMS, N
   double v_rms_mps = 0.0; ///< band velocity RMS, m/s
-  double crossings = 0.0; ///< zero crossings of the band force on its main axis in the last window
-  bool oscillating = false;  ///< crossings >= band_lo_hz * window_s (an oscillation in the band)
+  int lobes = 0;          ///< newest lobes of the band force on its main axis in a row reaching kLobeShare of its amplitude, 0..kLobes
+  bool oscillating = false;  ///< lobes == kLobes within kLobes + 1 of the band's longest half-periods (a sustained oscillation)
   bool detected = false;  ///< index >= 1 and oscillating this cycle
 };
 
