@@ -34,10 +34,11 @@
 // half-periods, 1 / (2 band_lo_hz). A growing or steady oscillation passes;
 // a voluntary step does not: a push or an abrupt release (or a sensor fault
 // ending) puts a single lobe into the band, tens of times the sensor noise,
-// and the 2nd-order high-pass rings out with one undershoot of a few per
-// cent of it, so the lobes before it (the noise) and after it stay far below
-// its amplitude. A ringing that dies out within a couple of half-cycles fails
-// the same way.
+// and the 2nd-order Butterworth high-pass rings out after it with lobes of about
+// e^(-pi/2) = 0.21 and e^(-3 pi/2) = 0.009 of it (its step response
+// e^(-x) (cos x - sin x), x = 2 pi band_lo_hz t / sqrt(2)), so the lobes
+// before it (the noise) and after it stay far below its amplitude. A
+// ringing that dies out within a couple of half-cycles fails the same way.
 //
 // Pure: no I/O, no clock (time passed in), no allocation, no exceptions.
 #pragma once
