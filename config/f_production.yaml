@@ -126,6 +126,17 @@ sensor:                    # (required)
     window_s: 0.5          # float (0, 60] s (0.5): time a channel must stay constant
     tolerance_counts: 0    # int 0..65535 (0): ADC counts of change still counted as constant
   missing_limit: 50        # int 1..1000000 (50): consecutive 10 kHz slots without a scan -> `sensor_read`
+  drift:                   # (optional): hands-off zero drift tracking -> fault `sensor_drift`, config/sensor.md
+    enabled: true          # bool (true): track the drift while released and at rest
+    window: 0.5            # float 0.05..10 s (0.5): averaging window of the residual
+    rate_force: 0.1        # float (0, 10] N/s (0.1): force rate bound (fault above; the tracker slews at twice it)
+    rate_torque: 0.01      # float (0, 1] N m/s (0.01): torque rate bound (fault above)
+    total_force: 10.0      # float (0, 130] N (10): force total bound (fault above)
+    total_torque: 1.0      # float (0, 10] N m (1): torque total bound (fault above)
+    load_force: 1.0        # float (0, 130] N (1): a window mean above it is a load (a hand, a lean): not learned
+    load_torque: 0.1       # float (0, 10] N m (0.1): a window mean above it is a load: not learned
+    noise_force: 0.05      # float 0..10 N (0.05): a window mean within it is noise: not learned
+    noise_torque: 0.005    # float 0..1 N m (0.005): a window mean within it is noise: not learned
 
 # The robot.
 robot:                     # (required)

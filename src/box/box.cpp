@@ -17,7 +17,7 @@ namespace wtp {
 //   adc_sample   scans                         -> volts                         (sense)
 //   ft_filter    scans                         -> filtered volts                (sense)
 //   pendant_rx   CAN frames                    -> pendant monitor; SDO answers  (pendant, diag)
-//   wrench       link view, command, verdict'  -> wrench at P                   (sense)
+//   wrench       link view, command, verdict', pendant' -> wrench at P, drift   (sense)
 //   admittance   link, wrench, verdict', command', pendant' -> motion ref      (motion)
 //   safety       pendant, link, wrench, motion -> verdict, command; EMCY, summary; buttons -> motion;
 //                                                 taught points -> program events, playback (safety, teach)
@@ -46,7 +46,8 @@ void pendant_rx(FrameIo& io, BoxCore& c, const exec::SlotTick& t) {
 
 void wrench(FrameIo&, BoxCore& c, const exec::SlotTick& t) {
   stage::link_view(c.link, t.t_ns, c.bus.link);  // the controller as this control cycle sees it
-  stage::wrench(c.bus.link, c.bus.command, c.bus.verdict, c.bus.tool, c.p.cell, c.p.sense, c.sense, c.bus.wrench);
+  stage::wrench(c.bus.link, c.bus.command, c.bus.verdict, c.bus.pendant, c.bus.tool, c.p.cell, c.p.sense, c.sense,
+                c.bus.wrench);
 }
 
 void admittance(FrameIo& io, BoxCore& c, const exec::SlotTick& t) {

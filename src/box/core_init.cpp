@@ -53,6 +53,19 @@ void init_sense(const Config& cfg, const AdcFormat& fmt, SenseParams& p, SenseSt
   s.wrench.deadband_force_n = cfg.sensor.deadband.force;
   s.wrench.deadband_torque_nm = cfg.sensor.deadband.torque;
   s.bias.configure(sense::bias_window_cycles(cfg.sensor.bias_window_s), cfg.sensor.bias_auto, cfg.sensor.bias_v);
+  const DriftConfig& d = cfg.sensor.drift;
+  sense::DriftParams dp;
+  dp.enabled = d.enabled;
+  dp.window_s = d.window;
+  dp.rate_force_nps = d.rate_force;
+  dp.rate_torque_nmps = d.rate_torque;
+  dp.total_force_n = d.total_force;
+  dp.total_torque_nm = d.total_torque;
+  dp.load_force_n = d.load_force;
+  dp.load_torque_nm = d.load_torque;
+  dp.noise_force_n = d.noise_force;
+  dp.noise_torque_nm = d.noise_torque;
+  s.drift.configure(dp);
 }
 
 // The virtual tool the operator feels (eqs 6-9, friction from the loader's coefficients).

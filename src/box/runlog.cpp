@@ -18,6 +18,7 @@ std::string csv_header() {
   h += ",faults,c4g_missed,c4g_late,recording,points,segment";
   h += ",mode,override,stability,adapt,identify";
   h += ",c4g_answered,c4g_early,c4g_foreign,c4g_malformed,c4g_implausible,c4g_restarts";
+  h += ",drift_f";
   return h;
 }
 
@@ -121,6 +122,7 @@ size_t csv_row(const CycleRecord& r, char* buf, size_t cap) {
   o.num(r.override_pct); o.num(r.stability); o.num(r.adapt); o.uint(r.identify);
   o.uint(r.c4g_answered); o.uint(r.c4g_early); o.uint(r.c4g_foreign); o.uint(r.c4g_malformed);
   o.uint(r.c4g_implausible); o.uint(r.c4g_restarts);
+  o.num(r.drift_f);
   o.ch('\n');
   if (!o.ok) return 0;
   return size_t(o.p - buf);

@@ -58,6 +58,7 @@ void fill_row(const RecordInputs& in, const control::SentKinematics& k, const To
   r.state = in.verdict.state;
   r.fault = in.verdict.fault;
   r.enable = in.pendant.enable;
+  r.drift_f = in.wrench.drift_S.head<3>().norm();
   copy3(in.wrench.w.f_h_n, r.fh);
   copy3(in.wrench.w.tau_h_nm, r.th);
   copy3(tool.fw, r.fw);

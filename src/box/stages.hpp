@@ -45,9 +45,15 @@ void ft_filter(const ScanInbox& in, const SenseParams& p, bool control_minor, Se
 /// 500 Hz: a new identified tool, the bias window the verdict opens, the
 /// wrench at P with the gravity compensation of the sensor's orientation
 /// (from the actual joints, the references until the controller reported
-/// them), the sensor's health.
-void wrench(const LinkView& link, const JointCommand& cmd, const SafetyOutputs& verdict, const ToolUpdate& tool,
-            const CellParams& cell, const SenseParams& p, SenseStage& s, WrenchAtP& out);
+/// them), the sensor's health; the hands-off drift tracked while the device
+/// (the previous sample) is released and the robot at rest in ready or
+/// drive_off, its correction applied in every state.
+void wrench(const LinkView& link, const JointCommand& cmd, const SafetyOutputs& verdict, const PendantReading& pendant,
+            const ToolUpdate& tool, const CellParams& cell, const SenseParams& p, SenseStage& s, WrenchAtP& out);
+/// True when the drift tracker may learn this cycle (device released, at rest, a bias valid, no window open,
+/// state ready or drive_off).
+bool drift_tracking(const LinkView& link, const JointCommand& cmd, const SafetyOutputs& verdict,
+                    const PendantReading& pendant, const SenseStage& s);
 
 // ------------------------------------------------------------------ pendant (src/box/stage_pendant.cpp)
 

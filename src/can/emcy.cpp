@@ -24,6 +24,8 @@ uint16_t emcy_code(Fault f) {
     case Fault::non_finite: return 0xFF00;
     case Fault::contact: return 0xFF02;
     case Fault::c4g_invalid: return 0x7510;
+    case Fault::contact_lost: return 0xFF03;
+    case Fault::sensor_drift: return 0x7305;
   }
   return 0xFF00;
 }

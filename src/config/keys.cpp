@@ -377,6 +377,40 @@ void links(T& t) {
                   .at<&Config::can, &CanConfig::tool_cob_id>());
 }
 
+// sensor.drift: the hands-off drift tracker (config/sensor.md "Drift").
+void drift(T& t) {
+  using D = DriftConfig;
+  using S = SensorConfig;
+  t.push_back(Key::section("sensor.drift").means("hands-off zero drift tracking -> fault `sensor_drift`")
+                  .read_on("config/sensor.md"));
+  t.push_back(Key::boolean("sensor.drift.enabled").def(true).means("track the drift while released and at rest")
+                  .at<&Config::sensor, &S::drift, &D::enabled>());
+  t.push_back(Key::number("sensor.drift.window", Range::closed(0.05, 10.0)).def(0.5).in("s")
+                  .means("averaging window of the residual").at<&Config::sensor, &S::drift, &D::window>());
+  t.push_back(Key::number("sensor.drift.rate_force", Range::open_closed(0.0, 10.0)).def(0.1).in("N/s")
+                  .means("force rate bound (fault above; the tracker slews at twice it)")
+                  .at<&Config::sensor, &S::drift, &D::rate_force>());
+  t.push_back(Key::number("sensor.drift.rate_torque", Range::open_closed(0.0, 1.0)).def(0.01).in("N m/s")
+                  .means("torque rate bound (fault above; the tracker slews at twice it)")
+                  .at<&Config::sensor, &S::drift, &D::rate_torque>());
+  t.push_back(Key::number("sensor.drift.total_force", Range::open_closed(0.0, 130.0)).def(10.0).in("N")
+                  .means("force total bound (fault above)").at<&Config::sensor, &S::drift, &D::total_force>());
+  t.push_back(Key::number("sensor.drift.total_torque", Range::open_closed(0.0, 10.0)).def(1.0).in("N m")
+                  .means("torque total bound (fault above)").at<&Config::sensor, &S::drift, &D::total_torque>());
+  t.push_back(Key::number("sensor.drift.load_force", Range::open_closed(0.0, 130.0)).def(1.0).in("N")
+                  .means("window mean above it is a load (a hand, a lean): not learned, tracking frozen")
+                  .at<&Config::sensor, &S::drift, &D::load_force>());
+  t.push_back(Key::number("sensor.drift.load_torque", Range::open_closed(0.0, 10.0)).def(0.1).in("N m")
+                  .means("window mean above it is a load: not learned, tracking frozen")
+                  .at<&Config::sensor, &S::drift, &D::load_torque>());
+  t.push_back(Key::number("sensor.drift.noise_force", Range::closed(0.0, 10.0)).def(0.05).in("N")
+                  .means("window mean within it is noise: not learned")
+                  .at<&Config::sensor, &S::drift, &D::noise_force>());
+  t.push_back(Key::number("sensor.drift.noise_torque", Range::closed(0.0, 1.0)).def(0.005).in("N m")
+                  .means("window mean within it is noise: not learned")
+                  .at<&Config::sensor, &S::drift, &D::noise_torque>());
+}
+
 void sensor(T& t) {
   using S = SensorConfig;
   t.push_back(Key::section("sensor").required().means("the ATI SI-130-10 force/torque sensor on the flange"));
@@ -432,6 +466,7 @@ void sensor(T& t) {
   t.push_back(Key::integer("sensor.missing_limit", 1, 1000000).def(50)
                   .means("consecutive 10 kHz slots without a scan -> `sensor_read`")
                   .at<&Config::sensor, &S::missing_limit>());
+  drift(t);
 }
 
 void tools(T& t) {

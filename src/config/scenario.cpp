@@ -8,7 +8,7 @@ namespace wtp {
 const char* to_string(FaultKind k) {
   static const char* const n[] = {"c4g_drop",          "c4g_late",        "sensor_stuck",    "sensor_saturate",
                                   "sensor_disconnect", "pendant_silence", "pendant_bad_crc", "slot_overrun",
-                                  "c4g_reorder",       "c4g_drive_off"};
+                                  "c4g_reorder",       "c4g_drive_off",   "sensor_drift"};
   static_assert(sizeof n / sizeof n[0] == size_t(kFaultKindCount), "one name per fault kind");
   unsigned i = static_cast<unsigned>(k);
   return i < static_cast<unsigned>(kFaultKindCount) ? n[i] : "?";
@@ -287,7 +287,8 @@ class ScenarioLoader {
     bool ch = kind_ok && (f.kind == FaultKind::sensor_stuck || f.kind == FaultKind::sensor_saturate);
     bool dl = kind_ok && f.kind == FaultKind::c4g_late;
     bool so = kind_ok && f.kind == FaultKind::slot_overrun;
-    const Param params[] = {{"channel", ch}, {"delay_us", dl}, {"slot", so}, {"extra_us", so}};
+    bool dr = kind_ok && f.kind == FaultKind::sensor_drift;
+    const Param params[] = {{"channel", ch}, {"delay_us", dl}, {"slot", so}, {"extra_us", so}, {"rate", dr}};
     for (const Param& p : params) {
       const Node* n = k.get(p.key);
       if (!kind_ok) continue;  // kind already reported; do not guess its parameters
@@ -307,6 +308,7 @@ class ScenarioLoader {
                  k.get("slot")->describe());
       k.integer("extra_us", f.extra_us, 1, 10000000);
     }
+    if (dr) k.vec<6>("rate", f.rate, Range::closed(-100.0, 100.0), Req::optional);
   }
 
   Diagnostics& d_;

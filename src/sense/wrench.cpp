@@ -44,7 +44,7 @@ Vec3 smooth_deadband(const Vec3& v, double d) {
 }
 
 void wrench_step(const WrenchInputs& in, const WrenchParams& p, WrenchOutputs& out) {
-  const Vec6 wS = p.C * (in.volts - in.bias_v);  // [f_S; tau_S] = C (V - bias)
+  const Vec6 wS = p.C * (in.volts - in.bias_v) - in.drift_S;  // [f_S; tau_S] = C (V - bias) - drift
   const Vec3 f_S = wS.head<3>();
   const Vec3 tau_S = wS.tail<3>();
   const Vec3 w_S = in.R_S.transpose() * (p.tool.mass_kg * gravity_world());
@@ -59,6 +59,8 @@ void wrench_step(const WrenchInputs& in, const WrenchParams& p, WrenchOutputs& o
   const Mat3 R_P = in.R_S * p.tool.R_SP;  // P's orientation in the world
 
   out.wrench_S = wS;
+  out.residual_S.head<3>() = f_hS;
+  out.residual_S.tail<3>() = tau_S - p.tool.com_S_m.cross(w_S);
   out.f_h_raw_n = f_h;
   out.tau_h_raw_nm = tau_h;
   out.f_h_n = f_db;

@@ -154,9 +154,12 @@ void SimCell::apply_faults(double t) {
   // Sensor and slot faults switch at their window edges.
   uint8_t stuck = 0, sat = 0;
   bool disc = false;
+  Vec6 drift = Vec6::Zero();
   for (size_t i = 0; i < sc_->faults.size(); ++i) {
     const FaultInjection& f = sc_->faults[i];
     const bool on = fault_active(f, t);
+    // A drift grows at its rate over [t, t + duration) and keeps its offset afterwards.
+    if (f.kind == FaultKind::sensor_drift && t >= f.t) drift += f.rate * std::min(t - f.t, f.duration);
     if (on && f.kind == FaultKind::sensor_stuck && f.channel >= 0) stuck |= uint8_t(1u << f.channel);
     if (on && f.kind == FaultKind::sensor_saturate && f.channel >= 0) sat |= uint8_t(1u << f.channel);
     if (on && f.kind == FaultKind::sensor_disconnect) disc = true;
@@ -173,6 +176,7 @@ void SimCell::apply_faults(double t) {
   }
   // A pulled cable: the stream stops (no scans), which the box sees as sensor_read.
   sensor_.set_disconnect(disc, false);
+  sensor_.set_drift(drift);
 }
 
 void SimCell::pendant_frame(double t) {

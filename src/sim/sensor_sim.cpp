@@ -83,6 +83,7 @@ void SimSensorPort::advance(double t_s, const SimSensorInputs& in) {
     for (int i = 0; i < 3; ++i) w[i] += p_.noise_force_n * gauss();
   if (p_.noise_torque_nm > 0.0)
     for (int i = 3; i < 6; ++i) w[i] += p_.noise_torque_nm * gauss();
+  if (drift_on_) w += drift_S_;  // the gauges' zero drift, as the S wrench it makes
   const Vec6 v = C_inv_ * w + p_.gauge_offset_v;  // gauge volts
   last_v_ = v;
   RawScan sc;
@@ -154,10 +155,16 @@ void SimSensorPort::set_disconnect(bool on, bool as_read_error) {
   if (on) head_ = count_ = 0;  // what was in flight is lost
 }
 
+void SimSensorPort::set_drift(const Vec6& offset_S) {
+  drift_on_ = !(offset_S.array() == 0.0).all();
+  drift_S_ = drift_on_ ? offset_S : Vec6::Zero();
+}
+
 void SimSensorPort::clear_faults() {
   stuck_mask_ = sat_mask_ = sat_high_mask_ = 0;
   disconnected_ = false;
   disc_read_error_ = true;
+  set_drift(Vec6::Zero());
 }
 
 }  // namespace wtp

@@ -110,6 +110,9 @@ inline const char* run_scenario(const uint8_t* data, size_t size) {
     if (!(s.operator_keys[i].t > s.operator_keys[i - 1].t)) return "operator key times do not increase";
   for (size_t i = 1; i < s.enabling.size(); ++i)
     if (!(s.enabling[i].t > s.enabling[i - 1].t)) return "enabling key times do not increase";
+  for (const FaultInjection& f : s.faults)  // a drift's rate is six finite values within the documented range
+    if (f.kind == FaultKind::sensor_drift && (!all_finite(f.rate) || f.rate.cwiseAbs().maxCoeff() > 100.0))
+      return "sensor_drift rate not finite or beyond 100 per second";
   const double ts[] = {-1.0, 0.0, 0.25 * s.duration, 0.5 * s.duration, s.duration, s.duration + 1.0};
   for (double t : ts) {
     if (!all_finite(operator_wrench_at(s, t))) return "operator wrench not finite";

@@ -111,6 +111,7 @@ Fault expected_fault(FaultKind k) {
     case FaultKind::slot_overrun: return Fault::overrun;
     case FaultKind::c4g_reorder: return Fault::none;
     case FaultKind::c4g_drive_off: return Fault::c4g_drive_off;
+    case FaultKind::sensor_drift: return Fault::sensor_drift;
   }
   return Fault::none;
 }
@@ -189,7 +190,12 @@ const char* to_string(Target t) {
   return unsigned(t) < unsigned(kTargetCount) ? n[unsigned(t)] : "?";
 }
 
-bool cell_runs(FaultKind k, Target t) { return t != Target::fault || k == FaultKind::c4g_drive_off; }
+// A zero drift takes minutes to matter, the campaign's cases seconds: the
+// drift has its own closed-loop tests (tests/integration/test_drift.cpp).
+bool cell_runs(FaultKind k, Target t) {
+  if (k == FaultKind::sensor_drift) return false;
+  return t != Target::fault || k == FaultKind::c4g_drive_off;
+}
 
 const char* to_string(Link l) {
   static const char* const n[] = {"none", "late", "lost", "reordered"};
@@ -266,6 +272,10 @@ Case make_case(const Config& cfg, FaultKind kind, Target target, uint64_t seed, 
     }
     case FaultKind::c4g_reorder: f.duration = r.u(0.004, 0.1); break;
     case FaultKind::c4g_drive_off: f.duration = r.u(0.02, 0.4); break;  // then on again (the robot held)
+    case FaultKind::sensor_drift:  // not run (cell_runs); a drift beyond the rate bound if it were
+      f.duration = r.u(1.0, 2.0);
+      f.rate << 1.0, 0, 0, 0, 0, 0;
+      break;
   }
 
   // ---- the timeline that puts the box in the targeted state at f.t
@@ -391,6 +401,11 @@ std::string scenario_yaml(const Scenario& sc) {
       if (f.kind == FaultKind::c4g_late) o << ", delay_us: " << f.delay_us;
       if (f.kind == FaultKind::sensor_stuck || f.kind == FaultKind::sensor_saturate) o << ", channel: " << f.channel;
       if (f.kind == FaultKind::slot_overrun) o << ", slot: " << f.slot << ", extra_us: " << f.extra_us;
+      if (f.kind == FaultKind::sensor_drift) {
+        o << ", rate: [";
+        for (int i = 0; i < 6; ++i) o << (i ? ", " : "") << f.rate[i];
+        o << "]";
+      }
       o << "}\n";
     }
   }
@@ -502,6 +517,7 @@ Onset onset_of(const Config& cfg, const FaultInjection& f, const std::vector<con
       break;
     }
     case FaultKind::c4g_reorder: break;
+    case FaultKind::sensor_drift: break;  // not run (cell_runs)
     case FaultKind::c4g_drive_off:
       for (const testsupport::C4gWireJoints* p : pk)
         if (p->t_ns >= int64_t(std::floor(f.t * 1e9)) && !p->drive_on) {
@@ -924,6 +940,12 @@ uint64_t run_case(const Config& cfg, const Case& c, Stats& st, const Options& o)
     if (!(allowed & b)) violation(0, std::string("unexpected fault ") + wtp::to_string(Fault(i)));
     else if (b != fault_bit(expected_fault(c.kind))) ++st.incidental[size_t(i)];
   }
+  // ... and no zero drift learned (no case injects one; the hands-off phases are short)
+  for (const CycleRecord& r : rec)
+    if (r.drift_f != 0.0) {
+      violation(r.t, "a zero drift learned (drift_f " + std::to_string(r.drift_f) + " N)");
+      break;
+    }
   // 10. no following error caused by the box
   inv = 10;
   ++checks;

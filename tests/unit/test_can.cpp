@@ -372,7 +372,7 @@ TEST(CanOpen, EmcyLayout) {
 TEST(CanOpen, EmcyCodesAreDistinctAndDocumented) {
   const uint16_t expect[kFaultCount] = {0x0000, 0x8130, 0x8100, 0x7500, 0x9000, 0x8611, 0x7301, 0x7302, 0x7303,
                                         0x7304, 0x7200, 0x8400, 0x8600, 0x8612, 0x6100, 0x6000, 0xFF00,
-                                        0xFF02, 0x7510};
+                                        0xFF02, 0x7510, 0xFF03, 0x7305};
   for (int i = 0; i < kFaultCount; ++i) {
     EXPECT_EQ(emcy_code(static_cast<Fault>(i)), expect[i]) << to_string(static_cast<Fault>(i));
     for (int j = 0; j < i; ++j) EXPECT_NE(emcy_code(static_cast<Fault>(i)), emcy_code(static_cast<Fault>(j)));

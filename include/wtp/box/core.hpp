@@ -6,7 +6,7 @@
 //
 //   stage       state          reads                                   publishes
 //   link        LinkStage      C4G datagrams, the command               LinkView, replies
-//   sense       SenseStage     DAQ scans, LinkView, the verdict         WrenchAtP
+//   sense       SenseStage     DAQ scans, LinkView, the verdict, pendant WrenchAtP
 //   pendant     PendantStage   pendant frames                           PendantReading
 //   motion      MotionStage    WrenchAtP, LinkView, verdict, command    MotionRef
 //   safety      SafetyStage    all of the above                         verdict, JointCommand
@@ -112,6 +112,7 @@ struct WrenchAtP {
   bool bias_done = false;             ///< the bias requested by the last window is complete
   bool bias_settable = false;         ///< no bias window is open (an identified bias may replace the bias)
   Vec6 bias_v = Vec6::Zero();         ///< the gauge bias in use, V
+  Vec6 drift_S = Vec6::Zero();        ///< the learned zero drift subtracted in S, N, N m (log column drift_f)
 };
 
 /// The motion sources' candidate references and what they say about them (motion -> safety, record).
@@ -190,6 +191,7 @@ struct SenseStage {
   sense::BiasWindow bias{};           ///< the gauge bias (auto window or fixed, replaced by an identification)
   sense::WrenchParams wrench{};       ///< calibration, grasp frame, deadband, the tool's weight (replaced by an identification)
   uint32_t tool_seq = 0;              ///< ToolUpdate::seq applied
+  sense::DriftTracker drift{};        ///< the hands-off zero drift (config/sensor.md "Drift")
 };
 
 /// pendant: the enabling device and the pendant's buttons.

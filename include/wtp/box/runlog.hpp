@@ -50,6 +50,7 @@ struct CycleRecord {
   uint32_t c4g_malformed = 0;         ///< datagrams of a wrong size, sequence or phase
   uint32_t c4g_implausible = 0;       ///< cycle packets with implausible data
   uint32_t c4g_restarts = 0;          ///< controller start-ups after the first
+  double drift_f = 0;                 ///< |force part of the learned zero drift| subtracted in S, N
 };
 
 /// The CSV header line (no newline).

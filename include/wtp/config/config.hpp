@@ -156,6 +156,20 @@ struct StuckConfig {
   int tolerance_counts = 0;  ///< ADC counts of change still counted as constant, >= 0
 };
 
+/// `sensor.drift:` hands-off drift tracking (config/sensor.md "Drift").
+struct DriftConfig {
+  bool enabled = true;          ///< track and correct the zero drift
+  double window = 0.5;          ///< s, 0.05..10: averaging window of the residual
+  double rate_force = 0.1;      ///< N/s, (0, 10]: rate bound (fault above; the tracker slews at twice it)
+  double rate_torque = 0.01;    ///< N m/s, (0, 1]: rate bound of the torque
+  double total_force = 10.0;    ///< N, (0, 130]: total bound (fault above)
+  double total_torque = 1.0;    ///< N m, (0, 10]: total bound of the torque
+  double load_force = 1.0;      ///< N, (0, 130]: a window's mean above it is a load, not learned
+  double load_torque = 0.1;     ///< N m, (0, 10]: likewise for the torque
+  double noise_force = 0.05;    ///< N, [0, 10]: a window's mean within it is not learned
+  double noise_torque = 0.005;  ///< N m, [0, 1]: likewise for the torque
+};
+
 /// `sensor:` F/T sensor.
 struct SensorConfig {
   ComediConfig comedi;
@@ -168,6 +182,7 @@ struct SensorConfig {
   double saturation_v = 9.9;           ///< |V| at or above which a channel is saturated, (0, 10]
   StuckConfig stuck;
   int missing_limit = 50;              ///< consecutive 10 kHz slots without a scan -> sensor_read, >= 1
+  DriftConfig drift;                   ///< hands-off drift tracking
 };
 
 /// `{xyz, rpy}` transform: m, and fixed-axis rpy rad (R = Rz(yaw) Ry(pitch) Rx(roll)).

@@ -66,9 +66,10 @@ enum class FaultKind : uint8_t {
   pendant_bad_crc,    ///< pendant frames with a wrong CRC
   slot_overrun,       ///< one slot takes extra_us longer (slot)
   c4g_reorder,        ///< C4G packets swapped in pairs (the second of two arrives first)
-  c4g_drive_off       ///< the simulated controller's drives off (the robot braked), on again at the end
+  c4g_drive_off,      ///< the simulated controller's drives off (the robot braked), on again at the end
+  sensor_drift        ///< the gauges' zero drifts at `rate` (S, per second) over the window, the offset stays
 };
-constexpr int kFaultKindCount = 10;
+constexpr int kFaultKindCount = 11;
 /// Contract name of a fault kind.
 const char* to_string(FaultKind k);
 /// Parses a fault-kind name of config/scenario.md; false if unknown.
@@ -83,6 +84,7 @@ struct FaultInjection {
   int64_t delay_us = 0;                  ///< > 0 for c4g_late, else 0
   std::string slot;                      ///< slot name for slot_overrun, else ""
   int64_t extra_us = 0;                  ///< > 0 for slot_overrun, else 0
+  Vec6 rate = Vec6::Zero();              ///< sensor_drift: N/s (force), N m/s (torque) in S, each -100..100
 };
 
 /// `noise:` standard deviation of each 10 kHz sample of the S-frame wrench.

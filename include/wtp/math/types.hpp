@@ -34,9 +34,11 @@ enum class Fault : uint8_t {
   pendant_lost, pendant_invalid, c4g_link, c4g_drive_off, c4g_following_error,
   sensor_range, sensor_saturated, sensor_stuck, sensor_nan, sensor_read,
   speed_limit, penetration, joint_limit, ik, overrun, non_finite,
-  contact, c4g_invalid
+  contact, c4g_invalid,
+  contact_lost,  ///< reserved for the force-controlled playback: declared, never raised
+  sensor_drift   ///< the hands-off drift tracker's correction beyond its rate or total bound
 };
-constexpr int kFaultCount = 19;  ///< including `none`
+constexpr int kFaultCount = 21;  ///< including `none`
 
 /// Bit set of active faults (bit i = Fault(i)); bit 0 unused.
 using FaultMask = uint32_t;
@@ -69,9 +71,11 @@ inline const char* to_string(Fault f) {
   static const char* const n[] = {"none", "pendant_lost", "pendant_invalid", "c4g_link", "c4g_drive_off",
                                   "c4g_following_error", "sensor_range", "sensor_saturated", "sensor_stuck",
                                   "sensor_nan", "sensor_read", "speed_limit", "penetration", "joint_limit",
-                                  "ik", "overrun", "non_finite", "contact", "c4g_invalid"};
+                                  "ik", "overrun", "non_finite", "contact", "c4g_invalid", "contact_lost",
+                                  "sensor_drift"};
+  static_assert(sizeof n / sizeof n[0] == kFaultCount, "one name per fault");
   unsigned i = static_cast<unsigned>(f);
-  return i < 19 ? n[i] : "?";
+  return i < unsigned(kFaultCount) ? n[i] : "?";
 }
 
 /// Parses a name of config/log.md; returns false if unknown.

@@ -79,7 +79,7 @@ struct SafetyInputs {
   bool c4g_drive_on = false;            ///< the C4G reports DRIVE_ON
   bool c4g_following_error = false;     ///< the C4G reports a following error (mode 508)
   // Sensing chain.
-  FaultMask sensor_faults = 0;          ///< sensing chain fault bits (sensor_range..sensor_read; others ignored)
+  FaultMask sensor_faults = 0;          ///< sensing chain fault bits (sensor_range..sensor_read, sensor_drift; others ignored)
   bool bias_done = false;               ///< the bias requested by the last take_bias window is complete
   // Motion monitoring (from the references about to be sent).
   double max_point_speed_mps = 0.0;     ///< m/s, >= 0: largest speed of P, flange, TCP
@@ -240,9 +240,9 @@ class ShutdownSequence {
   int rest_cycles_ = 0;
 };
 
-/// Mask of the sensing chain's faults (sensor_range..sensor_read).
+/// Mask of the sensing chain's faults (sensor_range..sensor_read, sensor_drift).
 constexpr FaultMask kSensorFaultMask = fault_bit(Fault::sensor_range) | fault_bit(Fault::sensor_saturated) |
                                        fault_bit(Fault::sensor_stuck) | fault_bit(Fault::sensor_nan) |
-                                       fault_bit(Fault::sensor_read);
+                                       fault_bit(Fault::sensor_read) | fault_bit(Fault::sensor_drift);
 
 }  // namespace wtp

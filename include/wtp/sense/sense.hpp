@@ -7,6 +7,7 @@
 //   500 Hz  BiasEstimator   auto bias over a window of filtered volts
 //   500 Hz  wrench_step     C (V - bias) -> S wrench -> operator wrench at P (world)
 //   500 Hz  sensor_health   range / saturation / stuck / NaN / read faults
+//   500 Hz  DriftTracker    hands-off zero drift in S (config/sensor.md)
 //
 // Pure code: no I/O, no clock, no heap, no exceptions; includes only math.hpp,
 // types.hpp and the layer-1 values of io_types.hpp (RawScan, AdcFormat,
@@ -174,11 +175,14 @@ struct WrenchInputs {
   Vec6 volts = Vec6::Zero();  ///< filtered gauge volts (FtFilterState::volts)
   Vec6 bias_v = Vec6::Zero(); ///< bias volts (BiasEstimator or explicit)
   Mat3 R_S = Mat3::Identity();  ///< sensor orientation in the world at this cycle
+  Vec6 drift_S = Vec6::Zero();  ///< learned zero drift in S, N, N m (DriftTracker), subtracted from C (V - bias)
 };
 
 /// Outputs of the wrench slot.
 struct WrenchOutputs {
-  Vec6 wrench_S = Vec6::Zero();  ///< C (V - bias) = [f_S; tau_S] in S, N, N m (what the sensor carries)
+  Vec6 wrench_S = Vec6::Zero();  ///< C (V - bias) - drift = [f_S; tau_S] in S, N, N m (what the sensor carries)
+  Vec6 residual_S = Vec6::Zero();  ///< wrench_S less the tool's weight [w_S; c x w_S]: what the operator
+                                   ///< (and an untracked drift) load the sensor with, in S, N, N m
   Vec3 f_h_raw_n = Vec3::Zero();    ///< operator force at P, world frame, before the deadband, N
   Vec3 tau_h_raw_nm = Vec3::Zero(); ///< operator torque at P, world frame, before the deadband, N m
   Vec3 f_h_n = Vec3::Zero();        ///< operator force at P, world frame, after the deadband, N
@@ -203,7 +207,7 @@ double smooth_deadband(double x, double d);
 /// kept, magnitude shrunk by ~d; zero vector stays zero; d <= 0 returns v).
 Vec3 smooth_deadband(const Vec3& v, double d);
 
-/// 500 Hz slot "wrench": f_S, tau_S = C (V - bias); inverts the model above:
+/// 500 Hz slot "wrench": f_S, tau_S = C (V - bias) - drift; inverts the model above:
 /// f_h = R_S f_S - w, tau_h = R_S (tau_S - S_r_SP x R_S^T f_h - c x R_S^T w);
 /// then the deadband on |f_h| and |tau_h|. Every output is checked finite.
 void wrench_step(const WrenchInputs& in, const WrenchParams& p, WrenchOutputs& out);
@@ -302,6 +306,70 @@ struct HealthInputs {
 /// wrench or outputs), sensor_read (read error / overflow this frame or
 /// empty_run >= missing_limit). Latching is the safety logic's business.
 FaultMask sensor_health(const HealthInputs& in, const HealthParams& p);
+
+// --------------------------------------------------------------------- drift
+
+/// Parameters of the hands-off drift tracker (config `sensor.drift.*`, the
+/// rule and its figures in config/sensor.md).
+struct DriftParams {
+  bool enabled = true;             ///< sensor.drift.enabled: track and correct
+  double window_s = 0.5;           ///< sensor.drift.window, s (0.05..10): residual averaged over this long
+  double rate_force_nps = 0.1;     ///< sensor.drift.rate_force, N/s (> 0): fault above; the tracker slews 2x this
+  double rate_torque_nmps = 0.01;  ///< sensor.drift.rate_torque, N m/s (> 0): likewise for the torque
+  double total_force_n = 10.0;     ///< sensor.drift.total_force, N (> 0): |learned force| above it -> fault
+  double total_torque_nm = 1.0;    ///< sensor.drift.total_torque, N m (> 0): |learned torque| above it -> fault
+  double load_force_n = 1.0;       ///< sensor.drift.load_force, N (> noise_force): a window mean above it is a
+                                   ///< load (a hand, a lean), never learned
+  double load_torque_nm = 0.1;     ///< sensor.drift.load_torque, N m (> noise_torque): likewise for the torque
+  double noise_force_n = 0.05;     ///< sensor.drift.noise_force, N (>= 0): a window mean within it is not learned
+  double noise_torque_nm = 0.005;  ///< sensor.drift.noise_torque, N m (>= 0): likewise for the torque
+};
+
+/// Joint speed below which the robot counts as at rest for the tracker
+/// (reference and actual, every joint), rad/s.
+constexpr double kDriftRestSpeed_radps = 0.002;
+
+/// What one tracker cycle reports.
+struct DriftReport {
+  bool fault = false;    ///< the learned drift went beyond its rate or total bound this cycle (then restarted at 0)
+  bool total = false;    ///< the fault is the total bound (else the rate bound)
+  bool loaded = false;   ///< the last window's residual was a load: tracking frozen until one is back within it
+};
+
+/// Hands-off drift tracker (config/sensor.md "Drift"): while track is true
+/// it averages the residual (WrenchOutputs::residual_S, with the correction
+/// already applied) over windows; a window whose mean is within the load
+/// threshold moves the correction by that mean, beyond the noise band only,
+/// at most 2 x rate bound x window; a window beyond it freezes the tracker
+/// until a window is back within. The rate (change of the correction over a
+/// horizon of continuous tracking, 2 x load / rate bound, at least 10 s) and
+/// the total are checked against their bounds. Pure, no heap, O(1) per cycle;
+/// a frozen cycle costs one branch.
+class DriftTracker {
+ public:
+  /// Sets the parameters (rate_hz > 0: calls of step per second) and restarts at zero.
+  void configure(const DriftParams& p, double rate_hz = kCycleRate_hz);
+  /// Correction back to zero, window and horizon restarted (a new bias).
+  void restart();
+  /// One cycle: track false freezes (the partial window and the horizon are dropped).
+  DriftReport step(bool track, const Vec6& residual_S);
+  /// The correction in use, [f; tau] in S, N, N m (zero when disabled).
+  const Vec6& correction_S() const { return d_; }
+  /// Windows per rate horizon.
+  int horizon_windows() const { return horizon_; }
+  /// Cycles per window.
+  int window_cycles() const { return window_; }
+  /// The parameters in use.
+  const DriftParams& params() const { return p_; }
+
+ private:
+  DriftReport close_window();
+  DriftParams p_{};
+  Vec6 d_ = Vec6::Zero(), sum_ = Vec6::Zero(), mark_ = Vec6::Zero();
+  int window_ = 250, horizon_ = 40, n_ = 0, windows_ = 0;
+  double dt_s_ = 1.0 / kCycleRate_hz;
+  bool loaded_ = false;
+};
 
 }  // namespace sense
 }  // namespace wtp

@@ -3,7 +3,7 @@
 // tool weight -> S-frame wrench (config/keys.md) + Gaussian noise -> gauge
 // volts through C^-1 + gauge offset -> 16-bit counts on +-10 V (clipped at
 // the rails). Deterministic per seed. Fault injection: stuck, saturated,
-// disconnected channel/stream.
+// disconnected channel/stream, zero drift.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -55,6 +55,10 @@ class SimSensorPort : public SensorPort {
   /// Fault: disconnected stream. as_read_error: reads report read_error;
   /// otherwise no scans arrive (empty reads). Off: the stream resumes.
   void set_disconnect(bool on, bool as_read_error = true);
+  /// Fault: a zero drift of the gauges, expressed as the S wrench it makes
+  /// (N, N m), added before C^-1 (the box sees it through C like a real
+  /// drift). Zero: none.
+  void set_drift(const Vec6& offset_S);
   /// Clears every injected fault.
   void clear_faults();
 
@@ -84,6 +88,8 @@ class SimSensorPort : public SensorPort {
   double spare_ = 0.0;
   uint8_t stuck_mask_ = 0, sat_mask_ = 0, sat_high_mask_ = 0;
   bool disconnected_ = false, disc_read_error_ = true;
+  Vec6 drift_S_ = Vec6::Zero();
+  bool drift_on_ = false;
   RawScan last_scan_{};
   Vec6 last_v_ = Vec6::Zero();
   double t_s_ = 0.0;
