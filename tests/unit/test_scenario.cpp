@@ -457,3 +457,34 @@ TEST(ScenarioHandErrors, FirstTargetAfterTheGrip) {
 TEST(ScenarioHandErrors, OperatorNeitherListNorHand) {
   EXPECT_TRUE(fails_at(kHead + "operator: 3\n", "operator", 3, 11));
 }
+
+TEST(Scenario, SensorDriftLoadsItsRate) {
+  Scenario s;
+  Diagnostics d;
+  ASSERT_TRUE(load_scenario_string(
+      kHead + "faults:\n  - {t: 2, kind: sensor_drift, duration: 300, rate: [0.0133, 0, -0.002, 0, 0.0001, 0]}\n",
+      "s.yaml", s, d))
+      << d.str();
+  ASSERT_EQ(s.faults.size(), 1u);
+  EXPECT_EQ(s.faults[0].kind, FaultKind::sensor_drift);
+  EXPECT_EQ(s.faults[0].rate, w6(0.0133, 0, -0.002, 0, 0.0001, 0));
+  EXPECT_EQ(s.faults[0].duration, 300.0);
+  EXPECT_STREQ(to_string(FaultKind::sensor_drift), "sensor_drift");
+}
+
+TEST(ScenarioErrors, SensorDriftRate) {
+  // missing
+  EXPECT_TRUE(fails_at(kHead + "faults:\n  - {t: 1, kind: sensor_drift, duration: 1}\n", "faults[0].rate", 4, 5));
+  // five values, a string, out of range, not finite
+  EXPECT_TRUE(fails_at(kHead + "faults:\n  - {t: 1, kind: sensor_drift, duration: 1, rate: [1, 2, 3, 4, 5]}\n",
+                       "faults[0].rate", 4, 0));
+  EXPECT_TRUE(fails_at(kHead + "faults:\n  - {t: 1, kind: sensor_drift, duration: 1, rate: fast}\n",
+                       "faults[0].rate", 4, 0));
+  EXPECT_TRUE(fails_at(kHead + "faults:\n  - {t: 1, kind: sensor_drift, duration: 1, rate: [0, 0, 101, 0, 0, 0]}\n",
+                       "faults[0].rate[2]", 4, 58));
+  EXPECT_TRUE(fails_at(kHead + "faults:\n  - {t: 1, kind: sensor_drift, duration: 1, rate: [0, 0, .nan, 0, 0, 0]}\n",
+                       "faults[0].rate[2]", 4, 58));
+  // not a parameter of another kind
+  EXPECT_TRUE(fails_at(kHead + "faults:\n  - {t: 1, kind: c4g_drop, duration: 1, rate: [0, 0, 0, 0, 0, 0]}\n",
+                       "faults[0].rate", 4, 0));
+}

@@ -165,3 +165,28 @@ TEST(SimSensor, RejectsSingularCalibration) {
   EXPECT_FALSE(s.configure(p, &err));
   EXPECT_NE(err.find("not invertible"), std::string::npos);
 }
+
+// A zero drift is in the gauges: it reaches the volts through C^-1, as a real
+// drift does, and clear_faults removes it.
+TEST(SimSensor, DriftGoesThroughTheInverseCalibration) {
+  SimSensorParams p;
+  p.C = Mat6::Identity() * 20.0;  // 20 N (N m) per volt
+  p.C(0, 1) = 5.0;                // a cross term: Fx = 20 V1 + 5 V2
+  SimSensorPort s;
+  ASSERT_TRUE(s.configure(p, nullptr));
+  SimSensorInputs in;
+  s.advance(0.0, in);
+  const Vec6 v0 = s.last_volts();
+  Vec6 d;
+  d << 3.0, 0, 0, 0, 0, 0.2;  // 3 N on Fx, 0.2 N m on Tz
+  s.set_drift(d);
+  s.advance(1e-4, in);
+  const Vec6 dv = s.last_volts() - v0;
+  // C dv = d: V2 = 0, V1 = 3 / 20, V6 = 0.2 / 20
+  EXPECT_NEAR(dv[0], 0.15, 1e-12);
+  EXPECT_NEAR(dv[1], 0.0, 1e-12);
+  EXPECT_NEAR(dv[5], 0.01, 1e-12);
+  s.clear_faults();
+  s.advance(2e-4, in);
+  EXPECT_NEAR((s.last_volts() - v0).norm(), 0.0, 1e-15);
+}
