@@ -9,13 +9,12 @@ namespace wtp {
 namespace sense {
 
 namespace {
-// Moves the correction part c (3 values) by the window mean m beyond the
-// noise band, at most `slew` in norm; a mean within the band moves nothing.
-void learn(Vec6& d, int at, const Vec3& m, double noise, double slew) {
+// The step a window's mean m (3 values) asks for: m beyond the noise band,
+// at most `slew` in norm; a mean within the band asks for nothing.
+Vec3 step_of(const Vec3& m, double noise, double slew) {
   const double n = m.norm();
-  if (!(n > noise)) return;
-  const double k = n > slew ? slew / n : 1.0;
-  d.segment<3>(at) += k * m;
+  if (!(n > noise)) return Vec3::Zero();
+  return n > slew ? Vec3(m * (slew / n)) : m;
 }
 }  // namespace
 
@@ -39,18 +38,23 @@ void DriftTracker::restart() {
   d_.setZero();
   sum_.setZero();
   mark_.setZero();
+  pending_.setZero();
   n_ = 0;
   windows_ = 0;
   loaded_ = false;
+  pending_valid_ = false;
+  prev_loaded_ = true;  // the first window after a start only settles
 }
 
 DriftReport DriftTracker::step(bool track, const Vec6& residual_S) {
   if (!track || !p_.enabled) {
-    if (n_ != 0 || windows_ != 0 || loaded_) {  // frozen: the partial window and the horizon are dropped
-      sum_.setZero();
-      n_ = 0;
+    if (n_ != 0 || windows_ != 0 || loaded_ || !prev_loaded_) {  // frozen: the partial window, the step
+      sum_.setZero();                                               // waiting for its confirmation and the
+      n_ = 0;                                                       // horizon are dropped
       windows_ = 0;
       loaded_ = false;
+      pending_valid_ = false;
+      prev_loaded_ = true;  // the first window after a resume only settles
     }
     return DriftReport{};
   }
@@ -76,10 +80,23 @@ DriftReport DriftTracker::close_window() {
   // drift (a drift within the bounds moves a window's mean by rate x window).
   loaded_ = m.head<3>().norm() > p_.load_force_n || m.tail<3>().norm() > p_.load_torque_nm;
   r.loaded = loaded_;
-  if (!loaded_) {
-    learn(d_, 0, m.head<3>(), p_.noise_force_n, 2.0 * p_.rate_force_nps * win_s);
-    learn(d_, 3, m.tail<3>(), p_.noise_torque_nm, 2.0 * p_.rate_torque_nmps * win_s);
+  if (loaded_) {
+    pending_valid_ = false;  // the window before a load may hold its onset: not learned
+  } else {
+    // A window's step is learned once the next window confirms it (not a
+    // load either), and only if the window before it was no load (the end
+    // of a lean, a resume): a load's edges never reach the correction.
+    Vec6 done = Vec6::Zero();
+    if (pending_valid_) {
+      d_ += pending_;
+      done = pending_;
+    }
+    const Vec6 left = m - done;  // this window's mean with the step just learned
+    pending_.head<3>() = step_of(left.head<3>(), p_.noise_force_n, 2.0 * p_.rate_force_nps * win_s);
+    pending_.tail<3>() = step_of(left.tail<3>(), p_.noise_torque_nm, 2.0 * p_.rate_torque_nmps * win_s);
+    pending_valid_ = !prev_loaded_;
   }
+  prev_loaded_ = loaded_;
   const bool total = d_.head<3>().norm() > p_.total_force_n || d_.tail<3>().norm() > p_.total_torque_nm;
   bool rate = false;
   if (windows_ >= horizon_) {

@@ -63,9 +63,9 @@ TEST(DriftTracker, HorizonAndWindowFromTheParameters) {
   EXPECT_EQ(tr.horizon_windows(), 20);
 }
 
-// 3 N over 60 s (0.05 N/s, the rate of the closed-loop test): after the first
-// window the residual at each window's end stays within the noise band plus
-// one window of drift (0.05 + 0.05 x 0.5 = 0.075 N).
+// 3 N over 60 s (0.05 N/s, the rate of the closed-loop test): the residual at
+// each window's end stays within the noise band plus the drift of the two
+// windows a step waits for its confirmation (0.05 + 2 x 0.05 x 0.5 = 0.1 N).
 TEST(DriftTracker, TracksARampWithinTheNoiseBandPlusOneWindow) {
   Loop l;
   double worst = 0.0;
@@ -73,8 +73,8 @@ TEST(DriftTracker, TracksARampWithinTheNoiseBandPlusOneWindow) {
     l.run_to(te, [](double t) { return fx(0.05 * t); }, none);
     worst = std::max(worst, std::fabs(0.05 * l.t() - l.tr.correction_S()[0]));
   }
-  EXPECT_LE(worst, 0.075 + 1e-9);
-  EXPECT_NEAR(l.tr.correction_S()[0], 3.0, 0.075);
+  EXPECT_LE(worst, 0.1 + 1e-9);
+  EXPECT_NEAR(l.tr.correction_S()[0], 3.0, 0.1);
   EXPECT_EQ(l.tr.correction_S().tail<5>().norm(), 0.0);  // only what drifted moves
   EXPECT_EQ(l.faults, 0);
 }
@@ -82,7 +82,7 @@ TEST(DriftTracker, TracksARampWithinTheNoiseBandPlusOneWindow) {
 TEST(DriftTracker, TracksATorqueRamp) {
   Loop l;
   l.run_to(60.0, [](double t) { return tz(0.004 * t); }, none);  // 0.24 N m over 60 s
-  EXPECT_NEAR(l.tr.correction_S()[5], 0.24, 0.005 + 0.004 * 0.5 + 1e-9);
+  EXPECT_NEAR(l.tr.correction_S()[5], 0.24, 0.005 + 2 * 0.004 * 0.5 + 1e-9);
   EXPECT_EQ(l.faults, 0);
 }
 
@@ -105,14 +105,14 @@ TEST(DriftTracker, ResidualBoundWithNoise) {
     l.run_to(te, [](double t) { return fx(0.05 * t); }, none);
     worst = std::max(worst, std::fabs(0.05 * l.t() - l.tr.correction_S()[0]));
   }
-  // band + one window + 5 sigma of a window's mean
-  EXPECT_LE(worst, 0.05 + 0.025 + 5 * 0.1 / std::sqrt(250.0));
+  // band + two windows + 5 sigma of a window's mean
+  EXPECT_LE(worst, 0.05 + 0.05 + 5 * 0.1 / std::sqrt(250.0));
   EXPECT_EQ(l.faults, 0);
 }
 
-// 10 N leaned on the tool for 20 s: the window that sees the onset may learn at
-// most one window's slew (2 x 0.1 N/s x 0.5 s = 0.1 N), every later one is a
-// load; after the lean the correction goes back to zero. No fault.
+// 10 N leaned on the tool for 20 s, its onset anywhere in a window: the window
+// that holds the onset is not confirmed by the next (a load), the one that
+// holds its end follows a load: nothing at all is learned. No fault.
 TEST(DriftTracker, ALeanIsNotLearned) {
   for (double onset : {10.0, 10.004, 10.05, 10.2, 10.45}) {
     SCOPED_TRACE(onset);
@@ -123,8 +123,7 @@ TEST(DriftTracker, ALeanIsNotLearned) {
       l.run_to(te, none, lean);
       worst = std::max(worst, l.tr.correction_S().norm());
     }
-    EXPECT_LE(worst, 0.1 + 1e-9);
-    EXPECT_LE(l.tr.correction_S().norm(), 0.05);  // 10 s after the lean: back within the noise band
+    EXPECT_EQ(worst, 0.0);
     EXPECT_EQ(l.faults, 0);
   }
 }
@@ -138,9 +137,10 @@ TEST(DriftTracker, ALeanDuringADriftFreezesThenTrackingResumes) {
   const double before = l.tr.correction_S()[0];
   auto lean = [](double t) { return t >= 30.1 && t < 45.0 ? fx(-8.0) : Vec6::Zero().eval(); };
   l.run_to(44.9, drift, lean);
-  EXPECT_LE(std::fabs(l.tr.correction_S()[0] - before), 0.1 + 1e-9);
+  // at most the drift's own steps of the two windows before the load was seen
+  EXPECT_LE(std::fabs(l.tr.correction_S()[0] - before), 2 * 0.02 * 0.5 + 0.05 + 1e-9);
   l.run_to(60.0, drift, lean);
-  EXPECT_NEAR(l.tr.correction_S()[0], 0.02 * 60.0, 0.05 + 0.01 + 1e-9);
+  EXPECT_NEAR(l.tr.correction_S()[0], 0.02 * 60.0, 0.05 + 0.02 + 1e-9);
   EXPECT_EQ(l.faults, 0);
 }
 
@@ -189,14 +189,14 @@ TEST(DriftTracker, FaultOnRate) {
 
 // 0.09 N/s (below the rate bound) for long enough: the total bound 10 N is
 // crossed at about 10 / 0.09 = 111 s (the correction lags by at most the band
-// plus one window, 0.05 + 0.045 N: at most 1.1 s later). No rate fault first.
+// plus two windows, 0.05 + 0.09 N: at most 1.6 s later). No rate fault first.
 TEST(DriftTracker, FaultOnTotal) {
   Loop l;
   l.run_to(130.0, [](double t) { return fx(0.09 * t); }, none);
   ASSERT_GE(l.faults, 1);
   EXPECT_EQ(l.total_faults, 1);
   EXPECT_GE(l.first_fault_s, 10.0 / 0.09 - 0.5);
-  EXPECT_LE(l.first_fault_s, 10.0 / 0.09 + 1.1 + 0.5);
+  EXPECT_LE(l.first_fault_s, 10.0 / 0.09 + 1.6 + 0.5);
 }
 
 TEST(DriftTracker, TorqueTotalBound) {
@@ -217,7 +217,7 @@ TEST(DriftTracker, RestartOnBias) {
   EXPECT_EQ(l.tr.correction_S().norm(), 0.0);
   // the bias absorbed the 1.5 N: from here the gauges drift from zero again
   l.run_to(60.0, [](double t) { return fx(0.05 * (t - 30.0)); }, none);
-  EXPECT_NEAR(l.tr.correction_S()[0], 1.5, 0.075);
+  EXPECT_NEAR(l.tr.correction_S()[0], 1.5, 0.1);
 }
 
 TEST(DriftTracker, NonFiniteResidualIsSkipped) {

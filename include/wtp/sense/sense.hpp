@@ -339,9 +339,11 @@ struct DriftReport {
 /// Hands-off drift tracker (config/sensor.md "Drift"): while track is true
 /// it averages the residual (WrenchOutputs::residual_S, with the correction
 /// already applied) over windows; a window whose mean is within the load
-/// threshold moves the correction by that mean, beyond the noise band only,
-/// at most 2 x rate bound x window; a window beyond it freezes the tracker
-/// until a window is back within. The rate (change of the correction over a
+/// threshold asks to move the correction by that mean, beyond the noise band
+/// only, at most 2 x rate bound x window, and the step is taken when the
+/// next window is no load either and the one before was none; a window
+/// beyond it is a load and freezes the learning until a window is back
+/// within. The rate (change of the correction over a
 /// horizon of continuous tracking, 2 x load / rate bound, at least 10 s) and
 /// the total are checked against their bounds. Pure, no heap, O(1) per cycle;
 /// a frozen cycle costs one branch.
@@ -365,10 +367,10 @@ class DriftTracker {
  private:
   DriftReport close_window();
   DriftParams p_{};
-  Vec6 d_ = Vec6::Zero(), sum_ = Vec6::Zero(), mark_ = Vec6::Zero();
+  Vec6 d_ = Vec6::Zero(), sum_ = Vec6::Zero(), mark_ = Vec6::Zero(), pending_ = Vec6::Zero();
   int window_ = 250, horizon_ = 40, n_ = 0, windows_ = 0;
   double dt_s_ = 1.0 / kCycleRate_hz;
-  bool loaded_ = false;
+  bool loaded_ = false, pending_valid_ = false, prev_loaded_ = true;
 };
 
 }  // namespace sense
