@@ -39,6 +39,12 @@ run g_identify --tool-out "$out/tool.yaml" --force
 # continuous recording on, reduced to its significant points when the recording ends, played back.
 run i_scan --program-out "$out/i_program.yaml" --force
 run i_play --program-in "$out/i_program.yaml"
+# (i) hands-off drift (config/sensor.md, "Drift"): 10 minutes released while the gauges drift 4 N,
+# then the operator takes the robot with no force and guides it a little; the learned correction
+# against the injected drift, the creep after the take (scripts/plot_drift.py).
+run i_drift
+/usr/bin/python3 scripts/plot_drift.py --scenario config/scenarios/i_drift.yaml --log "$out/i_drift.csv" \
+  --out "$out" --name i_drift | tee "$out/i_drift.figures.txt" | sed 's/^/  /'
 
 echo "== plots"
 for n in a_free_motion b_walls c_speed_limit d_teach d_play e_guidance g_identify; do
