@@ -57,7 +57,9 @@ void wrench(const LinkView& link, const JointCommand& cmd, const SafetyOutputs& 
   sense::wrench_step(in, s.wrench, out.w);
   // The residual with this cycle's correction feeds the tracker; its new
   // correction acts from the next cycle on.
-  const sense::DriftReport dr = s.drift.step(drift_tracking(link, cmd, verdict, pendant, s), out.w.residual_S);
+  const bool track = drift_tracking(link, cmd, verdict, pendant, s);
+  const sense::DriftReport dr =
+      s.drift.step(track, track ? sense::load_residual(out.w.wrench_S, S.R, s.wrench.tool) : in.drift_S);
   out.drift_S = in.drift_S;
   sense::HealthInputs h;
   h.adc = fl;

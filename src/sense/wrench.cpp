@@ -59,8 +59,6 @@ void wrench_step(const WrenchInputs& in, const WrenchParams& p, WrenchOutputs& o
   const Mat3 R_P = in.R_S * p.tool.R_SP;  // P's orientation in the world
 
   out.wrench_S = wS;
-  out.residual_S.head<3>() = f_hS;
-  out.residual_S.tail<3>() = tau_S - p.tool.com_S_m.cross(w_S);
   out.f_h_raw_n = f_h;
   out.tau_h_raw_nm = tau_h;
   out.f_h_n = f_db;
@@ -75,6 +73,10 @@ void wrench_step(const WrenchInputs& in, const WrenchParams& p, WrenchOutputs& o
     out.finite = false;
     if (ws_ok) out.wrench_S = wS;  // keep the raw S wrench for the range check when only R_S was bad
   }
+}
+
+Vec6 load_residual(const Vec6& wrench_S, const Mat3& R_S, const ToolParams& tool) {
+  return wrench_S - sensor_wrench_model(Vec3::Zero(), Vec3::Zero(), R_S, tool);
 }
 
 bool invert_calibration(const Mat6& C, Mat6& C_inv, double min_rcond) {

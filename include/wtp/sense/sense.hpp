@@ -181,8 +181,6 @@ struct WrenchInputs {
 /// Outputs of the wrench slot.
 struct WrenchOutputs {
   Vec6 wrench_S = Vec6::Zero();  ///< C (V - bias) - drift = [f_S; tau_S] in S, N, N m (what the sensor carries)
-  Vec6 residual_S = Vec6::Zero();  ///< wrench_S less the tool's weight [w_S; c x w_S]: what the operator
-                                   ///< (and an untracked drift) load the sensor with, in S, N, N m
   Vec3 f_h_raw_n = Vec3::Zero();    ///< operator force at P, world frame, before the deadband, N
   Vec3 tau_h_raw_nm = Vec3::Zero(); ///< operator torque at P, world frame, before the deadband, N m
   Vec3 f_h_n = Vec3::Zero();        ///< operator force at P, world frame, after the deadband, N
@@ -211,6 +209,11 @@ Vec3 smooth_deadband(const Vec3& v, double d);
 /// f_h = R_S f_S - w, tau_h = R_S (tau_S - S_r_SP x R_S^T f_h - c x R_S^T w);
 /// then the deadband on |f_h| and |tau_h|. Every output is checked finite.
 void wrench_step(const WrenchInputs& in, const WrenchParams& p, WrenchOutputs& out);
+
+/// The S wrench (WrenchOutputs::wrench_S, the drift already subtracted) less
+/// the tool's weight [w_S; c x w_S] at R_S: what the operator (and a drift
+/// not yet learned) loads the sensor with, in S, N, N m (the drift tracker's residual).
+Vec6 load_residual(const Vec6& wrench_S, const Mat3& R_S, const ToolParams& tool);
 
 /// Inverse of a calibration matrix (for the bias and the simulated sensor).
 /// Returns false (C_inv untouched) if C is singular or has a reciprocal
@@ -337,8 +340,8 @@ struct DriftReport {
 };
 
 /// Hands-off drift tracker (config/sensor.md "Drift"): while track is true
-/// it averages the residual (WrenchOutputs::residual_S, with the correction
-/// already applied) over windows; a window whose mean is within the load
+/// it averages the residual (load_residual, with the correction already
+/// applied) over windows; a window whose mean is within the load
 /// threshold asks to move the correction by that mean, beyond the noise band
 /// only, at most 2 x rate bound x window, and the step is taken when the
 /// next window is no load either and the one before was none; a window
