@@ -79,7 +79,8 @@ struct SafetyInputs {
   bool c4g_drive_on = false;            ///< the C4G reports DRIVE_ON
   bool c4g_following_error = false;     ///< the C4G reports a following error (mode 508)
   // Sensing chain.
-  FaultMask sensor_faults = 0;          ///< sensing chain fault bits (sensor_range..sensor_read, sensor_drift; others ignored)
+  FaultMask sensor_faults = 0;          ///< sensing chain fault bits (sensor_range..sensor_read, sensor_drift;
+                                        ///< others ignored)
   bool bias_done = false;               ///< the bias requested by the last take_bias window is complete
   // Motion monitoring (from the references about to be sent).
   double max_point_speed_mps = 0.0;     ///< m/s, >= 0: largest speed of P, flange, TCP
