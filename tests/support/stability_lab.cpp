@@ -65,7 +65,9 @@ HandSpec grip_hand(double stiffness_npm) {
   return h;
 }
 
-Scenario grip_scenario(const Config& cfg, double stiffness_npm, double duration_s) {
+// The start pose, the paper's sensor noise (0.05 N / 0.002 N m), the device
+// released then at center from 0.3 s, for duration_s.
+static Scenario centered_scenario(double duration_s) {
   Scenario s;
   s.duration = duration_s;
   s.initial_joints = start_joints();
@@ -73,6 +75,11 @@ Scenario grip_scenario(const Config& cfg, double stiffness_npm, double duration_
   s.noise.torque = 0.002;
   s.enabling.push_back(EnableKey{0.0, Enable::released});
   s.enabling.push_back(EnableKey{0.3, Enable::center});
+  return s;
+}
+
+Scenario grip_scenario(const Config& cfg, double stiffness_npm, double duration_s) {
+  Scenario s = centered_scenario(duration_s);
   s.hand = grip_hand(stiffness_npm);
   s.hand.grip_t = 0.3;
   s.hand.targets.push_back(HandTarget{0.8, grasp_point(cfg, start_joints()) + Vec3(0.010, 0, 0)});
@@ -157,13 +164,7 @@ bool run_grip(const Config& base, double mass_kg, double stiffness_npm, bool obs
 // ---------------------------------------------------------------- voluntary steps
 
 Scenario step_scenario(const Vec3& force_n, StepKind kind, double duration_s) {
-  Scenario s;
-  s.duration = duration_s;
-  s.initial_joints = start_joints();
-  s.noise.force = 0.05;
-  s.noise.torque = 0.002;
-  s.enabling.push_back(EnableKey{0.0, Enable::released});
-  s.enabling.push_back(EnableKey{0.3, Enable::center});
+  Scenario s = centered_scenario(duration_s);
   const Vec3 zero = Vec3::Zero();
   auto key = [&s](double t, const Vec3& f) { s.operator_keys.push_back(OperatorKey{t, f, Vec3::Zero()}); };
   if (kind == StepKind::push) {
