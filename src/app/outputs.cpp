@@ -14,6 +14,7 @@
 
 #include "wtp/exec/rt.hpp"
 #include "wtp/program/motion.hpp"
+#include "wtp/program/reduce.hpp"
 #include "wtp/box/runlog.hpp"
 #include "wtp/yaml/yaml.hpp"
 
@@ -180,15 +181,24 @@ bool RetriedFile::attempt(int tries) {
 /// tried again at the next event and at stop, three tries 0.1 s apart).
 /// At most kMaxProgramFilePoints points and kMaxRecordedPathSamples path
 /// samples are kept (what the program loader accepts back); the first one
-/// refused beyond either is reported once.
+/// refused beyond either is reported once. When a continuous recording ends,
+/// its significant points (wtp/program/reduce.hpp, program.path_tolerance)
+/// are appended to the points and the file written at once; the reduction
+/// runs here, on the writer's thread, never in a slot.
 class ProgramWriter {
  public:
-  void init(const std::string& path, const Program* base, OutputFailure* fail, std::vector<std::string> walls) {
+  void init(const std::string& path, const Program* base, OutputFailure* fail, const Config& cfg) {
     file_.init(path, "program file", fail);
-    walls_ = std::move(walls);
+    for (const WallConfig& w : cfg.walls) walls_.push_back(w.name);
     if (base) prog_ = *base;
+    for (size_t i = 0; i < prog_.points.size(); ++i) rt_.push_back(int(i));  // the box plays the same points
     prog_.robot = "comau_smart_six";
     prog_.created = utc_now();
+    cell_ = std::make_unique<CellParams>();
+    cell_params(cfg, *cell_);
+    traj_ = playback_traj_params(cfg, *cell_);
+    reduce_.tolerance_m = cfg.program.path_tolerance;
+    reduce_.max_speed_mps = cfg.program.playback_speed * cfg.safety.max_tcp_speed;
   }
   void on_event(const ProgramEvent& e) {
     if (e.kind == ProgramEvent::refused) {  // a play / step the box refused: said, the file untouched
@@ -210,12 +220,15 @@ class ProgramWriter {
                    " points (the playback's limit); the file keeps the first " +
                    std::to_string(kMaxProgramFilePoints));
           }
+          map_playback(e.index, -1);
           break;
         }
+        map_playback(e.index, int(prog_.points.size()));
         prog_.points.push_back(p);
         write();
         break;
       case ProgramEvent::path_start:
+        path_begin_ = prog_.path.size();
         if (!add_path(p)) break;
         dirty_ = true;
         last_write_t_ = p.t_s;
@@ -226,8 +239,15 @@ class ProgramWriter {
         if (p.t_s - last_write_t_ >= 1.0) write();
         break;
       case ProgramEvent::path_stop:
+        append_significant_points();
+        write();
+        break;
       case ProgramEvent::flush:
         write();
+        break;
+      case ProgramEvent::touch_up:
+      case ProgramEvent::delete_point:
+        edit(e, p);
         break;
       case ProgramEvent::refused:
         break;
@@ -243,6 +263,59 @@ class ProgramWriter {
   bool failed() const { return file_.failed(); }
 
  private:
+  // The recording that just ended (path samples path_begin_ ..) as its significant points.
+  void append_significant_points() {
+    if (file_.path().empty() || path_begin_ >= prog_.path.size()) return;
+    const std::vector<ProgramPoint> rec(prog_.path.begin() + long(path_begin_), prog_.path.end());
+    path_begin_ = prog_.path.size();
+    const size_t first = prog_.points.size();
+    reduce_.max_points = int(kMaxProgramFilePoints) - int(first);
+    reduce_.not_before_s = first > 0 ? prog_.points.back().t_s : 0.0;
+    ReduceResult r;
+    char what[160];
+    std::snprintf(what, sizeof what, "the recording of %zu samples", rec.size());
+    if (reduce_.max_points < 2 || !reduce_path(rec, reduce_, traj_, r)) {
+      report(std::string("program file: ") + what + " gives no points: " +
+             (reduce_.max_points < 2 ? "the program is full" : r.error) + "; its samples stay in the path");
+      return;
+    }
+    prog_.points.insert(prog_.points.end(), r.points.begin(), r.points.end());
+  }
+  // Taught point `index` of the box's playback program is points[file] of the file (-1: not in it).
+  void map_playback(int index, int file) {
+    if (index < 0) return;
+    if (rt_.size() <= size_t(index)) rt_.resize(size_t(index) + 1, -1);
+    rt_[size_t(index)] = file;
+  }
+  // A touch-up or a delete the box made on its playback program, made on the file and written at once.
+  void edit(const ProgramEvent& e, const ProgramPoint& pose) {
+    const bool touch = e.kind == ProgramEvent::touch_up;
+    const char* what = touch ? "touch_up" : "delete_point";
+    if (!e.applied) {
+      report(std::string("program: ") + what +
+             (e.index < 0 ? ": no point reached in playback or taught yet; nothing changed"
+                          : ": the pose is outside the joint limits; nothing changed"));
+      return;
+    }
+    const bool known = e.index >= 0 && size_t(e.index) < rt_.size();
+    const int j = known ? rt_[size_t(e.index)] : -1;
+    if (!touch && known) rt_.erase(rt_.begin() + e.index);  // the box's program lost that point in any case
+    if (j < 0 || size_t(j) >= prog_.points.size()) {
+      report(std::string("program file: ") + what + " of a point the file does not hold; the file is unchanged");
+      return;
+    }
+    if (touch) {
+      ProgramPoint& q = prog_.points[size_t(j)];  // the pose only: t and the optional fields stay
+      q.joints = pose.joints;
+      q.tcp = pose.tcp;
+      q.quat = pose.quat;
+    } else {
+      prog_.points.erase(prog_.points.begin() + j);
+      for (int& k : rt_)
+        if (k > j) --k;
+    }
+    write();
+  }
   bool add_path(const ProgramPoint& p) {
     if (prog_.path.size() < kMaxRecordedPathSamples) {
       prog_.path.push_back(p);
@@ -268,6 +341,11 @@ class ProgramWriter {
   RetriedFile file_;
   Program prog_;
   std::vector<std::string> walls_;  // wall names, for the refusals
+  std::unique_ptr<CellParams> cell_;  // the cell the reduction's check plays on (traj_ points into it)
+  TrajParams traj_;
+  ReduceParams reduce_;
+  std::vector<int> rt_;             // the box's playback program point i is points[rt_[i]] of the file (-1 none)
+  size_t path_begin_ = 0;           // first path sample of the recording under way
   bool dirty_ = false, points_full_ = false, path_full_ = false;
   double last_write_t_ = 0, last_t_ = 0;
 };
@@ -310,9 +388,7 @@ void Outputs::prepare(const OutputOptions& o, const Config& cfg, const Program* 
                                                                    [lw]() { lw->flush(); }, nullptr, dp);
   }
   prog_ = std::make_unique<ProgramWriter>();
-  std::vector<std::string> walls;
-  for (const WallConfig& w : cfg.walls) walls.push_back(w.name);
-  prog_->init(o.program_out, base, &fail_, std::move(walls));
+  prog_->init(o.program_out, base, &fail_, cfg);
   ProgramWriter* pw = prog_.get();
   prog_thread_ = std::make_unique<DrainThread<ProgramEvent, 1024>>([pw](const ProgramEvent& e) { pw->on_event(e); },
                                                                    [pw]() { pw->finish(); }, nullptr, dp);

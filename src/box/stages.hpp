@@ -45,9 +45,15 @@ void ft_filter(const ScanInbox& in, const SenseParams& p, bool control_minor, Se
 /// 500 Hz: a new identified tool, the bias window the verdict opens, the
 /// wrench at P with the gravity compensation of the sensor's orientation
 /// (from the actual joints, the references until the controller reported
-/// them), the sensor's health.
-void wrench(const LinkView& link, const JointCommand& cmd, const SafetyOutputs& verdict, const ToolUpdate& tool,
-            const CellParams& cell, const SenseParams& p, SenseStage& s, WrenchAtP& out);
+/// them), the sensor's health; the hands-off drift tracked while the device
+/// (the previous sample) is released and the robot at rest in ready or
+/// drive_off, its correction applied in every state.
+void wrench(const LinkView& link, const JointCommand& cmd, const SafetyOutputs& verdict, const PendantReading& pendant,
+            const ToolUpdate& tool, const CellParams& cell, const SenseParams& p, SenseStage& s, WrenchAtP& out);
+/// True when the drift tracker may learn this cycle (device released, at rest, a bias valid, no window open,
+/// state ready or drive_off).
+bool drift_tracking(const LinkView& link, const JointCommand& cmd, const SafetyOutputs& verdict,
+                    const PendantReading& pendant, const SenseStage& s);
 
 // ------------------------------------------------------------------ pendant (src/box/stage_pendant.cpp)
 
@@ -87,9 +93,14 @@ void motion(const MotionInputs& in, const CellParams& cell, const MotionParams& 
 /// an identification entered.
 void motion_buttons(ButtonMask edges, const SafetyOutputs& verdict, const JointCommand& cmd, const WrenchAtP& wrench,
                     const CellParams& cell, const MotionParams& p, MotionStage& s);
-/// Points taught this cycle are appended to the program played back (with the defaults of program.*).
-void playback_append(const ProgramOutbox& events, int first, const MotionParams& p, PlaybackStage& s,
-                     MotionRef& out);
+/// Points taught this cycle (events first..) are appended to the program played back (with the
+/// defaults of program.*); each event gets the index its point has there (-1: not appended).
+void playback_append(ProgramOutbox& events, int first, const MotionParams& p, PlaybackStage& s, MotionRef& out);
+/// The pendant's `touch_up` (guiding: the point last reached in playback or taught takes the
+/// references being sent, keeping its fields) and `delete_point` (ready: that point is deleted):
+/// the playback program changes at once and an event tells the program writer (file rewritten).
+void program_edit(ButtonMask edges, BoxState st, const JointCommand& cmd, double t_s, const CellParams& cell,
+                  PlaybackStage& s, ProgramOutbox& out, MotionRef& ref);
 
 // ------------------------------------------------------------------ safety (src/box/stage_safety.cpp)
 

@@ -44,7 +44,7 @@ Vec3 smooth_deadband(const Vec3& v, double d) {
 }
 
 void wrench_step(const WrenchInputs& in, const WrenchParams& p, WrenchOutputs& out) {
-  const Vec6 wS = p.C * (in.volts - in.bias_v);  // [f_S; tau_S] = C (V - bias)
+  const Vec6 wS = p.C * (in.volts - in.bias_v) - in.drift_S;  // [f_S; tau_S] = C (V - bias) - drift
   const Vec3 f_S = wS.head<3>();
   const Vec3 tau_S = wS.tail<3>();
   const Vec3 w_S = in.R_S.transpose() * (p.tool.mass_kg * gravity_world());
@@ -73,6 +73,10 @@ void wrench_step(const WrenchInputs& in, const WrenchParams& p, WrenchOutputs& o
     out.finite = false;
     if (ws_ok) out.wrench_S = wS;  // keep the raw S wrench for the range check when only R_S was bad
   }
+}
+
+Vec6 load_residual(const Vec6& wrench_S, const Mat3& R_S, const ToolParams& tool) {
+  return wrench_S - sensor_wrench_model(Vec3::Zero(), Vec3::Zero(), R_S, tool);
 }
 
 bool invert_calibration(const Mat6& C, Mat6& C_inv, double min_rcond) {

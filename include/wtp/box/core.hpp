@@ -6,7 +6,7 @@
 //
 //   stage       state          reads                                   publishes
 //   link        LinkStage      C4G datagrams, the command               LinkView, replies
-//   sense       SenseStage     DAQ scans, LinkView, the verdict         WrenchAtP
+//   sense       SenseStage     DAQ scans, LinkView, the verdict, pendant WrenchAtP
 //   pendant     PendantStage   pendant frames                           PendantReading
 //   motion      MotionStage    WrenchAtP, LinkView, verdict, command    MotionRef
 //   safety      SafetyStage    all of the above                         verdict, JointCommand
@@ -112,6 +112,7 @@ struct WrenchAtP {
   bool bias_done = false;             ///< the bias requested by the last window is complete
   bool bias_settable = false;         ///< no bias window is open (an identified bias may replace the bias)
   Vec6 bias_v = Vec6::Zero();         ///< the gauge bias in use, V
+  Vec6 drift_S = Vec6::Zero();        ///< the learned zero drift subtracted in S, N, N m (log column drift_f)
 };
 
 /// The motion sources' candidate references and what they say about them (motion -> safety, record).
@@ -190,6 +191,7 @@ struct SenseStage {
   sense::BiasWindow bias{};           ///< the gauge bias (auto window or fixed, replaced by an identification)
   sense::WrenchParams wrench{};       ///< calibration, grasp frame, deadband, the tool's weight (replaced by an identification)
   uint32_t tool_seq = 0;              ///< ToolUpdate::seq applied
+  sense::DriftTracker drift{};        ///< the hands-off zero drift (config/sensor.md "Drift")
 };
 
 /// pendant: the enabling device and the pendant's buttons.
@@ -209,6 +211,8 @@ struct PlaybackStage {
   PlanRefusal refusal{};              ///< the last play / step refused before it moved
   bool refusal_pending = false;       ///< refusal waits for the frame I/O (ProgramEvent::refused)
   double override_pct = 100.0;        ///< playback speed override, percent (log column `override`)
+  int edit_point = -1;                ///< program index touch_up / delete_point act on: the point last
+                                      ///< reached in playback or taught, whichever came last (-1 none)
 };
 
 /// The identification's tour may take no watched point deeper behind a wall than it was at the start.
@@ -306,6 +310,14 @@ bool box_init(BoxCore& c, const Config& cfg, const AdcFormat& fmt, const BoxOpti
 /// motion that takes a watched point too far behind a wall), as
 /// `FILE:LINE:COL: points[i]: what (got X)` for a program loaded from a file.
 bool box_load_program(BoxCore& c, const Program& p, std::string* err);
+/// The cell of the configuration as box_init maps it: the robot, the frames of the
+/// tool, the walls, the joint limits (boot time and the non-real-time side).
+void cell_params(const Config& cfg, CellParams& p);
+/// The production playback's trajectory limits as box_init gives them to the
+/// playback stage (robot, joint limits, tool, walls, the speed of every watched
+/// point): what a reduced recording is checked with (wtp/program/reduce.hpp).
+/// The point-speed callback reads `cell`, which must outlive the result.
+TrajParams playback_traj_params(const Config& cfg, const CellParams& cell);
 /// Time (executive clock, ns) that counts as t = 0 of the log; default: the first tick.
 void box_set_time_origin(BoxCore& c, int64_t t0_ns);
 
