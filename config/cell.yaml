@@ -210,7 +210,7 @@ safety:                    # (required)
     joint_deg: 10          # float (0, 45] deg (10): zone before each joint's stop line (1 deg inside safety.joint_margin_deg)
     reach_m: 0.025         # float (0, 0.3] m (0.025): zone before the reach stop line (the wrist centre 0.02 m short of full stretch)
     shoulder_m: 0.10       # float (0, 0.5] m (0.1): zone before the shoulder stop line (the wrist centre 0.15 m from axis 1)
-    wrist_deg: 15          # float (0, 45] deg (15): zone before the wrist stop line (|J5| = 20 deg)
+    wrist_deg: 10          # float (0, 45] deg (10): zone before the wrist stop line (|J5| = 10 deg)
     stiffness: 2000        # float (0, 20000] N/m (2000): spring of the zones at P: the resisting force grows by this per metre of depth
     damping: 600           # float 0..5000 N s/m (600): damper of the zones at P, against motion into an edge only
 

@@ -2,7 +2,8 @@
 # carries 2.7 kg at (30, -20, 80) mm in S; config/cell.yaml says 1.0 kg at
 # (0, 0, 50) mm, and the boot bias is taken with that wrong tool.
 #  0.3 s   the operator grips the handle (guiding) and turns the tool 60 deg
-#          about world -y, then lets go at 2.5 s: the wrong compensation
+#          about world (1, -1, 0) (J5 stays clear of the wrist edge at 20 deg,
+#          board/robot.md "Edges"), then lets go at 2.5 s: the wrong compensation
 #          shows as a push of about 16 N and the robot creeps (before);
 #  3.0 s   identify (while guiding: stopping first): the wrist alone moves
 #          through 7 orientations, about 23 s, back to the start pose, ready;
@@ -22,8 +23,8 @@ enabling:
 operator:
   - {t: 0.0}
   - {t: 0.5}
-  - {t: 0.7, torque: [0, -6, 0]}
-  - {t: 2.3, torque: [0, -6, 0]}
+  - {t: 0.7, torque: [4.2, -4.2, 0]}
+  - {t: 2.3, torque: [4.2, -4.2, 0]}
   - {t: 2.5}
   - {t: 32.5}
   - {t: 32.7, torque: [3, 0, 0]}

@@ -584,8 +584,8 @@ void edges(T& t) {
   t.push_back(Key::number("safety.edges.shoulder_m", Range::open_closed(0.0, 0.5)).def(0.10).in("m")
                   .means("zone before the shoulder stop line (the wrist centre 0.15 m from axis 1)")
                   .at<&Config::safety, &SF::edges, &E::shoulder_m>());
-  t.push_back(Key::number("safety.edges.wrist_deg", Range::open_closed(0.0, 45.0)).def(15.0).in("deg")
-                  .means("zone before the wrist stop line (|J5| = 20 deg)")
+  t.push_back(Key::number("safety.edges.wrist_deg", Range::open_closed(0.0, 45.0)).def(10.0).in("deg")
+                  .means("zone before the wrist stop line (|J5| = 10 deg)")
                   .at<&Config::safety, &SF::edges, &E::wrist_deg>());
   t.push_back(Key::number("safety.edges.stiffness", Range::open_closed(0.0, 20000.0)).def(2000.0).in("N/m")
                   .means("spring of the zones at P: the resisting force grows by this per metre of depth")

@@ -322,7 +322,7 @@ TEST(IdentifyCell, ReleaseStopOrFaultEndsItWithNothingApplied) {
     ASSERT_TRUE(write_file_atomic(out, sentinel));
     Scenario sc = identify_scenario();
     sc.duration = 16.0;
-    const double t_end = 13.8;  // mid-identification: the move from pose 4 to pose 5
+    const double t_end = 15.3;  // mid-identification: the move from pose 4 to pose 5 (14.6 .. 15.9 s)
     sc.enabling = {{0.0, Enable::released}, {0.3, Enable::center}};
     if (variant == 0) sc.enabling.push_back({t_end, Enable::released});
     if (variant == 1) sc.pendant.push_back({t_end, Button::stop});

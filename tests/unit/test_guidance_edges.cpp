@@ -144,7 +144,7 @@ TEST(FindEdges, ReachShoulderAndWristRatesMatchTheirDistances) {
   const Case cases[] = {
       {Edge::reach, kin::make_joints(0.3, 0.4, -0.62, 0.2, 1.0, 0.1)},
       {Edge::shoulder, kin::make_joints(0.3, -0.70, -1.0, 0.2, 1.0, 0.1)},
-      {Edge::wrist, kin::make_joints(0.3, 0.1, -1.5, 0.4, 0.5, 0.1)},
+      {Edge::wrist, kin::make_joints(0.3, 0.1, -1.5, 0.4, 0.28, 0.1)},
   };
   const Joints dq = kin::make_joints(0.2, -0.3, 0.4, 0.5, -0.6, 0.3);
   for (const Case& k : cases) {
@@ -308,13 +308,14 @@ TEST(EdgesClosedLoop, PushIntoAJointLimitRestsAndPullsBackFreely) {
   EXPECT_GT((at.p - back.p).norm(), 0.04);
 }
 
-TEST(EdgesClosedLoop, TwistIntoTheWristSingularityStopsAtTwentyDegrees) {
+TEST(EdgesClosedLoop, TwistIntoTheWristSingularityStopsAtTenDegrees) {
   // Tool pointing down, J5 at 40 deg; a torque about y tilts it towards J5 = 0.
   const Joints q0 = kin::make_joints(0, 0.3, -1.9, 0, 40 * kDeg, 0);
   const PushRun r = push(q0, Vec3::Zero(), Vec3(0, -2.0, 0), 5.0, Edge::wrist);
   ASSERT_GE(r.t_meet, 0);
   EXPECT_FALSE(r.ik_failed);
-  EXPECT_GT(std::fabs(r.q_end[4]), 20 * kDeg - 1e-3);
+  EXPECT_GT(std::fabs(r.q_end[4]), 10 * kDeg - 1e-3);
+  EXPECT_LT(std::fabs(r.q_end[4]), 20 * kDeg);  // inside the zone (10 .. 20 deg): its spring holds the push
   EXPECT_GT(r.min_margin, -1e-3);
   EXPECT_LE(r.max_acc_ratio, 1.0 + 1e-9);
 }

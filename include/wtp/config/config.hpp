@@ -269,7 +269,7 @@ struct EdgesConfig {
   double joint_deg = 10.0;     ///< deg, (0, 45]: zone before each joint's stop line
   double reach_m = 0.025;      ///< m, (0, 0.3]: zone before the reach stop line
   double shoulder_m = 0.10;    ///< m, (0, 0.5]: zone before the shoulder stop line
-  double wrist_deg = 15.0;     ///< deg, (0, 45]: zone before the wrist stop line
+  double wrist_deg = 10.0;     ///< deg, (0, 45]: zone before the wrist stop line
   double stiffness = 2000.0;   ///< N/m, (0, 20000]: spring of the zones at P
   double damping = 600.0;      ///< N s/m, 0..5000: damper of the zones at P (one-sided)
 };

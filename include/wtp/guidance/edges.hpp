@@ -43,8 +43,8 @@ struct EdgeParams {
   double reach_stop_m = 0.02;           ///< stop line: the wrist centre this much short of full stretch, m
   double shoulder_zone_m = 0.10;        ///< zone before the shoulder stop line, m (> 0)
   double shoulder_stop_m = 0.15;        ///< stop line: the wrist centre this far from axis 1, m
-  double wrist_zone_rad = 0.2617993877991494;      ///< zone before the wrist stop line, rad (> 0)
-  double wrist_stop_rad = 0.3490658503988659;      ///< stop line: |J5| this far from 0 (20 deg), rad
+  double wrist_zone_rad = 0.17453292519943295;      ///< zone before the wrist stop line, rad (> 0)
+  double wrist_stop_rad = 0.17453292519943295;     ///< stop line: |J5| this far from 0 (10 deg), rad
   double stiffness_npm = 2000.0;        ///< spring of the zone at P, N/m (rotations: N m/rad x 1/L^2)
   double damping_nspm = 600.0;          ///< damper of the zone at P, N s/m (one-sided, limited to stability)
   double length_m = 0.1;                ///< L, m (> 0): a rotation of 1 rad counts as L metres
