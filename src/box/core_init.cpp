@@ -104,6 +104,9 @@ void init_modes(const Config& cfg, guidance::ModeSet& set) {
     g.frame = m.tool_frame ? guidance::ModeFrame::tool : guidance::ModeFrame::world;
     g.scale = m.scale;
     g.max_speed_mps = std::min(m.max_speed, cfg.safety.max_tcp_speed);
+    g.joint_space = m.joint_space;
+    g.joint_inertia = m.joint_inertia;
+    g.joint_damping = m.joint_damping;
   }
 }
 

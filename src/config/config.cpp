@@ -719,13 +719,14 @@ void print_config_summary(const Config& c, std::ostream& os) try {
   for (std::size_t i = 0; i < c.guidance.modes.size(); ++i) {
     const GuidanceModeConfig& m = c.guidance.modes[i];
     static const char* const axis[6] = {"x", "y", "z", "rx", "ry", "rz"};
+    static const char* const joint[6] = {"J1", "J2", "J3", "J4", "J5", "J6"};
     std::string fr, lk;
     for (int k = 0; k < 6; ++k) {
       std::string& t = m.free[size_t(k)] ? fr : lk;
-      t += (t.empty() ? "" : " ") + std::string(axis[k]);
+      t += (t.empty() ? "" : " ") + std::string(m.joint_space ? joint[k] : axis[k]);
     }
     os << "  " << i << " " << m.name << ": free [" << fr << "], locked [" << (lk.empty() ? "-" : lk) << "] in "
-       << (m.tool_frame ? "tool (TCP axes at entry)" : "world") << ", scale " << fmt_num(m.scale) << ", max speed "
+       << (m.joint_space ? "joint space" : m.tool_frame ? "tool (TCP axes at entry)" : "world") << ", scale " << fmt_num(m.scale) << ", max speed "
        << fmt_num(m.max_speed) << " m/s\n";
   }
   os << "program: record " << fmt_num(c.program.record_rate_hz) << " Hz, playback speed "

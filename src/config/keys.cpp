@@ -649,6 +649,16 @@ void guidance(T& t) {
   t.push_back(Key::number("guidance.modes[].max_speed", Range::gt(0.0)).def_of("safety.max_tcp_speed").in("m/s")
                   .means("speed limit of P, the flange, the TCP and the monitored points in this mode")
                   .at<&M::max_speed>());
+  t.push_back(Key::choice("guidance.modes[].space", {"cartesian", "joint"}).def("cartesian")
+                  .means("cartesian: `free` flags the axes of P; joint: `free` flags the joints J1..J6, each free joint "
+                         "a virtual inertia with damping on tau = J^T w, the others locked (config/guidance.md)")
+                  .at<&M::joint_space>());
+  t.push_back(Key::vector("guidance.modes[].joint_inertia", 6, Range::open_closed(0.0, 1000.0))
+                  .def({8, 8, 6, 0.3, 0.3, 0.2}).in("kg m^2")
+                  .means("space joint: virtual inertia of each joint J1..J6").at<&M::joint_inertia>());
+  t.push_back(Key::vector("guidance.modes[].joint_damping", 6, Range::open_closed(0.0, 10000.0))
+                  .def({60, 60, 40, 3, 3, 2}).in("N m s/rad")
+                  .means("space joint: virtual damping of each joint J1..J6").at<&M::joint_damping>());
 }
 
 void program_log(T& t) {
@@ -841,6 +851,16 @@ void mode_speed(Reading& r, const std::string& at) {
   }
 }
 
+// A joint-space mode's flags are joints: a tool frame means nothing there.
+void mode_joint_frame(Reading& r, const std::string& at) {
+  if (r.got(at) != Got::ok) return;
+  const auto* m = static_cast<const GuidanceModeConfig*>(r.item);
+  if (m->joint_space && m->tool_frame) {
+    r.error(at, "`frame: tool` has no meaning with `space: joint` (its flags are the joints J1..J6)");
+    r.fail(at);
+  }
+}
+
 // The box's two UDP ports (the C4G exchange, the CAN-in-UDP bench port) are
 // both bound on the host: one port cannot be both.
 void udp_ports_differ(Reading& r, const std::string&) {
@@ -893,6 +913,7 @@ std::vector<Rule> build_rules() {
            " letters, digits, `_` and `-`; no two modes share a name",
        mode_names},
       {{"guidance.modes[].max_speed"}, "`guidance.modes[].max_speed` <= `safety.max_tcp_speed`", mode_speed},
+      {{"guidance.modes[].frame"}, "`guidance.modes[].frame` is `world` in a mode with `space: joint`", mode_joint_frame},
       {{"can"}, "`can.udp_port` differs from `c4g.port` (both are UDP ports of the box)", udp_ports_differ},
       {{"program.blend"}, "`program.blend` is 0 (no blend) or at least 0.001 m", blend_radius},
   };

@@ -9,6 +9,8 @@
 #include "wtp/guidance/cycle.hpp"
 #include "wtp/control/reference.hpp"
 
+#include "joint.hpp"
+
 namespace wtp {
 namespace guidance {
 
@@ -49,10 +51,15 @@ void to_world(const Mat3& R, const Watched& w, Vec3* out) {
 void enter_mode(const CycleParams& p, const Watched& pts, const Joints& q_prev, CycleState& s) {
   State& g = s.mode;
   const bool switching = g.active;
+  const bool from_joint = switching && p.modes.mode[size_t(g.mode)].joint_space;
   const Mat3 R_P = s.tool.q_P.normalized().toRotationMatrix();
   enter(p.modes, s.mode_index, s.tool.r_P_m, s.tool.q_P, R_P * p.adm.frames.tcp.R, g);
-  if (!switching) return;
   const Mode& md = p.modes.mode[size_t(g.mode)];
+  // Into joint space: the joint cycle brings the newly locked joints to rest itself. Out of it: the
+  // inverse kinematics starts again from the references being sent (the tool followed the arm).
+  if (md.joint_space) return;
+  if (from_joint) kin::ik_reset(s.ik, q_prev);
+  if (!switching) return;
   Vec3 v = s.tool.v_P_mps, w = s.tool.w_P_radps;
   project_twist(g.sub, v, w);
   Vec6 locked;
@@ -279,6 +286,12 @@ void step(const CycleParams& p, const CycleInputs& in, double dt, CycleState& s,
   // The speed limit of this cycle: the mode's (moving towards it after a change).
   const double vlim = g.ramp.active ? ramp_speed_limit(g.ramp, dt) : md.max_speed_mps;
   s.speed_limit_mps = vlim;
+  if (md.joint_space) {  // joint-space guiding (joint.cpp): no Cartesian filter, no inverse kinematics
+    s.exact_active = false;
+    const double k = observe(p, in, dt, s.observer);
+    detail::joint_cycle(p, md, in, k, dt, s, out);
+    return;
+  }
   // The filters integrate the free part of the twist only (the ramp adds the rest).
   if (constrained) project_twist(g.sub, s.tool.v_P_mps, s.tool.w_P_radps);
   brake(p, pts, dt, s);

@@ -97,6 +97,7 @@ void push(const Ctx& x, Edge e, double margin, double zone, const Vec6& h_P, con
   c.h = h_P;
   c.h_norm = hn;
   c.brake = brake_of(x.p, x.kp.ddq_max_radps2, g);
+  c.g = g;
   double best = 1e300;
   for (int i = 0; i < out.n - 1; ++i) best = std::min(best, out.c[size_t(i)].margin / out.c[size_t(i)].zone);
   if (margin / zone < best) {
@@ -290,6 +291,62 @@ double edge_wrench(const EdgeParams& p, const EdgeSet& es, double mass_kg, doubl
     if (!std::isfinite(f)) continue;
     f_n += (f / hn) * c.h.head<3>();
     tau_nm += (f / hn) * c.h.tail<3>();
+    f_max = std::max(f_max, f);
+  }
+  return f_max;
+}
+
+namespace {
+
+/// The edge's gradient on the free joints, and its squared norm in the inverse inertias' metric.
+Joints free_gradient(const EdgeConstraint& c, uint8_t free_joints, const Joints& inv_inertia, double& gmg) {
+  Joints g = c.g;
+  gmg = 0.0;
+  for (int i = 0; i < kin::kJoints; ++i) {
+    if (!(free_joints & (1u << i))) g[i] = 0.0;
+    gmg += g[i] * g[i] * inv_inertia[i];
+  }
+  return g;
+}
+
+}  // namespace
+
+bool brake_joints(const EdgeSet& es, uint8_t free_joints, const Joints& inv_inertia, double dt_s, Joints& dq_radps) {
+  bool changed = false;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int i = 0; i < es.n; ++i) {
+      const EdgeConstraint& c = es.c[size_t(i)];
+      const double rate = c.g.dot(dq_radps);
+      const double allowed = min_rate(c, c.margin, dt_s);
+      if (rate >= allowed) continue;
+      double gmg = 0.0;
+      const Joints g = free_gradient(c, free_joints, inv_inertia, gmg);
+      if (!(gmg > 1e-18)) continue;  // no free joint moves this edge
+      dq_radps += ((allowed - rate) / gmg) * g.cwiseProduct(inv_inertia);
+      changed = true;
+    }
+  }
+  return changed;
+}
+
+double edge_torques(const EdgeParams& p, const EdgeSet& es, uint8_t free_joints, const Joints& inv_inertia,
+                    double dt_s, const Joints& dq_radps, Joints& tau_nm) {
+  double f_max = 0.0;
+  for (int i = 0; i < es.n; ++i) {
+    const EdgeConstraint& c = es.c[size_t(i)];
+    double gmg = 0.0;
+    const Joints g = free_gradient(c, free_joints, inv_inertia, gmg);
+    if (!(gmg > 1e-18)) continue;
+    const double hn = c.h_norm;
+    const double depth_m = (c.zone - c.margin) / hn;
+    const double rate_in_mps = -c.g.dot(dq_radps) / hn;
+    // Inverse mass along the edge (metric of L): a force f along it accelerates its depth by f gmg / |h|^2.
+    const double m_inv = gmg / (hn * hn);
+    const double D = std::min(p.damping_nspm, 0.5 / (m_inv * dt_s));
+    const double K = std::min(p.stiffness_npm, 0.25 / (m_inv * dt_s * dt_s));
+    const double f = clampd(K * std::max(depth_m, 0.0) + D * rate_in_mps, 0.0, p.max_force_n);
+    if (!std::isfinite(f)) continue;
+    tau_nm += (f / hn) * g;
     f_max = std::max(f_max, f);
   }
   return f_max;

@@ -281,7 +281,8 @@ void enter(const ModeSet& set, int index, const Vec3& r, const Quat& q, const Ma
   if (index < 0 || index >= n) index = 0;
   st.active = true;
   st.mode = index;
-  st.sub = subspace_of(set.mode[size_t(index)], R_tcp);
+  const Mode& m = set.mode[size_t(index)];
+  st.sub = m.joint_space ? Subspace{} : subspace_of(m, R_tcp);  // joint space: no Cartesian axis locked
   st.anchor.r_m = r;
   st.anchor.q = q.normalized();
   st.ramp = SwitchRamp{};

@@ -151,6 +151,18 @@ void ik_reset(IkState& st, const Joints& q_rad) {
   st.lin.valid = false;
 }
 
+void linearise(const KinParams& kp, const Joints& q_rad, IkLinearisation& lin) {
+  lin.valid = false;
+  if (!all_finite(q_rad)) return;
+  lin.flange = detail::jacobian(kp, detail::make_trig(kp), q_rad, Pose::identity(), lin.J, &lin.shoulder, &lin.wrist);
+  const Eigen::SelfAdjointEigenSolver<Mat6> es(lin.J.transpose() * lin.J);
+  if (es.info() != Eigen::Success) return;
+  lin.V = es.eigenvectors();
+  lin.sigma2 = es.eigenvalues().cwiseMax(0.0);
+  lin.q_rad = q_rad;
+  lin.valid = true;
+}
+
 namespace {
 
 // The damped pseudo-inverse of the flange Jacobian at the present reference.

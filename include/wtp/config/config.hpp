@@ -291,6 +291,9 @@ struct GuidanceModeConfig {
   bool tool_frame = false;            ///< `frame: tool` (the TCP's axes at mode entry); default `world`
   double scale = 1.0;                 ///< (0, 1]: factor on the operator's wrench
   double max_speed = 0.25;            ///< m/s, (0, safety.max_tcp_speed]; default safety.max_tcp_speed
+  bool joint_space = false;           ///< `space: joint`: `free` flags J1..J6, each free joint a virtual inertia
+  Vec6 joint_inertia = (Vec6() << 8, 8, 6, 0.3, 0.3, 0.2).finished();  ///< kg m^2, each (0, 1000]: space joint
+  Vec6 joint_damping = (Vec6() << 60, 60, 40, 3, 3, 2).finished();     ///< N m s/rad, each (0, 10000]: space joint
 };
 constexpr std::size_t kMaxGuidanceModes = 8;      ///< most guidance modes
 constexpr std::size_t kMaxGuidanceNameChars = 23; ///< longest mode name

@@ -69,6 +69,7 @@ struct EdgeConstraint {
   Vec6 h = Vec6::Zero();  ///< de/dt per twist [v (m/s); w (rad/s)] of P, world
   double h_norm = 1.0;    ///< |h| in the metric of L (e per metre), > 0
   double brake = 1.0;     ///< deceleration of e the envelope plans with (e per s^2), > 0
+  Joints g = Joints::Zero();  ///< de/dq per joint (e per rad): the edge in joint space
 };
 
 constexpr int kMaxEdges = 9;  ///< six joints, reach, shoulder, wrist
@@ -109,6 +110,21 @@ bool hold_edges(const EdgeSet& es, const Subspace& sub, double dt_s, const Vec3&
 /// Returns the largest edge force, N.
 double edge_wrench(const EdgeParams& p, const EdgeSet& es, double mass_kg, double inv_inertia_max, double dt_s,
                    const Vec3& v_mps, const Vec3& w_radps, Vec3& f_n, Vec3& tau_nm);
+
+// Joint-space guiding (a mode with space: joint): the same edges on the joint velocities.
+// free_joints: bit i = joint i+1 free (the others never move); inv_inertia: 1 / the virtual
+// inertia of each joint (1/(kg m^2)).
+
+/// The braking envelope on the joint velocities (in place): each edge's rate g . dq kept
+/// >= -v_brake(margin), the correction along the free joints of diag(inv_inertia) g (the least
+/// change in the virtual inertias' metric). Returns true if dq changed.
+bool brake_joints(const EdgeSet& es, uint8_t free_joints, const Joints& inv_inertia, double dt_s, Joints& dq_radps);
+
+/// The zones' torques on the free joints (added to tau_nm): per edge the force of edge_wrench,
+/// f = K depth + D rate in, on the joints as (f / |h|) g; spring and damper limited to what the
+/// explicit step keeps stable along g. Returns the largest edge force, N.
+double edge_torques(const EdgeParams& p, const EdgeSet& es, uint8_t free_joints, const Joints& inv_inertia,
+                    double dt_s, const Joints& dq_radps, Joints& tau_nm);
 
 /// Full stretch: the largest distance of the wrist centre from the shoulder point, m.
 double full_reach_m(const kin::KinParams& kp);

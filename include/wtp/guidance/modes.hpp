@@ -46,8 +46,11 @@ struct Mode {
   ModeFrame frame = ModeFrame::world;  ///< frame of the flags
   double scale = 1.0;              ///< (0, 1]: factor on the operator's wrench
   double max_speed_mps = 0.25;     ///< (0, safety.max_tcp_speed]: speed limit of P, flange, TCP, monitored points
-  /// True when the mode changes nothing: every axis free and the wrench unscaled.
-  bool plain() const { return free == kAllFree && scale == 1.0; }
+  bool joint_space = false;        ///< space: joint: `free` bit i = joint i+1 (guidance/joint.cpp)
+  Joints joint_inertia = (Joints() << 8, 8, 6, 0.3, 0.3, 0.2).finished();  ///< space joint: kg m^2, each > 0
+  Joints joint_damping = (Joints() << 60, 60, 40, 3, 3, 2).finished();     ///< space joint: N m s/rad, each > 0
+  /// True when the mode changes nothing: Cartesian, every axis free and the wrench unscaled.
+  bool plain() const { return !joint_space && free == kAllFree && scale == 1.0; }
 };
 
 /// The configured modes; the first is active at boot.

@@ -255,6 +255,11 @@ BoundStage bound_into(const Joints& dq_prev_radps, const Joints& lo, const Joint
 /// Resets the state to a known joint reference.
 void ik_reset(IkState& st, const Joints& q_rad);
 
+/// The linearisation at joints q_rad without a step (joint-space guiding, which runs no inverse
+/// kinematics): flange pose and Jacobian, the origins of DH frames 1 and 4, the decomposition of
+/// J^T J. lin.valid is false when q_rad is not finite.
+void linearise(const KinParams& kp, const Joints& q_rad, IkLinearisation& lin);
+
 /// One 500 Hz step: joint reference that moves the flange from FK(q_prev) to the target.
 /// Damped least squares on the pose error (damping grows as sigma_min falls), re-anchored on the
 /// nearest closed-form branch when well conditioned; the part of the step beyond the feed-forward
