@@ -47,6 +47,16 @@ run i_touch --program-in "$out/i_program.yaml" --program-out "$out/i_touched.yam
 run i_drift
 /usr/bin/python3 scripts/plot_drift.py --scenario config/scenarios/i_drift.yaml --log "$out/i_drift.csv" \
   --out "$out" --name i_drift | tee "$out/i_drift.figures.txt" | sed 's/^/  /'
+# (h) edges (board/robot.md "Edges"): config/cell.yaml without its walls, with the free mode and
+# one joint-space mode per joint; pushes into the reach in six directions, into the shoulder and the
+# wrist singularities and into each joint's limit, each at rest at the edge and then pulled back.
+/usr/bin/python3 scripts/edges_experiment.py config "$cfg" config/h_edges_modes.yaml "$out/h_cell.yaml"
+for s in config/scenarios/h_*.yaml; do
+  n=$(basename "$s" .yaml)
+  "$wtp" sim --config "$out/h_cell.yaml" --scenario "$s" --log "$out/$n.csv" --seed 1 --quiet
+done
+/usr/bin/python3 scripts/edges_experiment.py report --logs "$out" --out "$out" | tee "$out/h_edges.figures.txt" \
+  | sed 's/^/  /'
 
 echo "== plots"
 for n in a_free_motion b_walls c_speed_limit d_teach d_play e_guidance g_identify; do

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 
 namespace wtp {
 namespace guidance {
@@ -25,9 +26,17 @@ double brake_speed(double dist, double a, double dt) {
   return std::min(v, dist / dt);
 }
 
+/// Reach and shoulder hold P's translation (their e is the wrist centre's, which the tool could
+/// otherwise keep still while P pivots about it on the wrist), the wrist singularity the tool's
+/// rotation; a joint limit acts along the whole twist.
+bool translation_only(Edge e) { return e == Edge::reach || e == Edge::shoulder; }
+bool rotation_only(Edge e) { return e == Edge::wrist; }
+
 /// The metric direction of an edge's h inside the free subspace, and h . dir (false: none).
 bool edge_direction(const EdgeSet& es, const EdgeConstraint& c, const Subspace& sub, Vec6& d, double& hd) {
   Vec3 dv = c.h.head<3>(), dw = c.h.tail<3>() / (es.length_m * es.length_m);
+  if (translation_only(c.edge)) dw.setZero();
+  if (rotation_only(c.edge)) dv.setZero();
   if (!sub.all_free()) project_twist(sub, dv, dw);
   d << dv, dw;
   hd = c.h.dot(d);
@@ -88,7 +97,10 @@ struct Ctx {
 void push(const Ctx& x, Edge e, double margin, double zone, const Vec6& h_P, const Joints& g, EdgeSet& out) {
   if (out.n >= kMaxEdges) return;
   const double L = x.p.length_m;
-  const double hn = std::sqrt(h_P.head<3>().squaredNorm() + h_P.tail<3>().squaredNorm() / (L * L));
+  // |h| over the part of the twist the edge holds (edge_direction): depth, rate and force in its units.
+  const double hv2 = translation_only(e) || !rotation_only(e) ? h_P.head<3>().squaredNorm() : 0.0;
+  const double hw2 = rotation_only(e) || !translation_only(e) ? h_P.tail<3>().squaredNorm() / (L * L) : 0.0;
+  const double hn = std::sqrt(hv2 + hw2);
   if (!(hn > 1e-9) || !std::isfinite(hn) || !std::isfinite(margin)) return;
   EdgeConstraint& c = out.c[size_t(out.n++)];
   c.edge = e;
@@ -282,15 +294,18 @@ double edge_wrench(const EdgeParams& p, const EdgeSet& es, double mass_kg, doubl
     const double hn = c.h_norm;
     const double depth_m = (c.zone - c.margin) / hn;
     const double rate_in_mps = -(c.h.head<3>().dot(v_mps) + c.h.tail<3>().dot(w_radps)) / hn;
+    // The wrench acts on the part of the twist the edge holds (edge_direction).
+    const Vec3 hv = rotation_only(c.edge) ? Vec3::Zero() : Vec3(c.h.head<3>());
+    const Vec3 hw = translation_only(c.edge) ? Vec3::Zero() : Vec3(c.h.tail<3>());
     // The tool's inverse mass along the edge's direction: the explicit step stays stable below 1 / (m_inv dt).
-    const double m_inv =
-        (c.h.head<3>().squaredNorm() / mass_kg + c.h.tail<3>().squaredNorm() * inv_inertia_max) / (hn * hn);
-    const double D = std::min(p.damping_nspm, 0.5 / (m_inv * dt_s));
+    const double m_inv = (hv.squaredNorm() / mass_kg + hw.squaredNorm() * inv_inertia_max) / (hn * hn);
     const double K = std::min(p.stiffness_npm, 0.25 / (m_inv * dt_s * dt_s));
+    // At most critical damping with the spring (a slower creep to rest helps nothing).
+    const double D = std::min({p.damping_nspm, 0.5 / (m_inv * dt_s), 2.0 * std::sqrt(K / m_inv)});
     const double f = clampd(K * std::max(depth_m, 0.0) + D * rate_in_mps, 0.0, p.max_force_n);
     if (!std::isfinite(f)) continue;
-    f_n += (f / hn) * c.h.head<3>();
-    tau_nm += (f / hn) * c.h.tail<3>();
+    f_n += (f / hn) * hv;
+    tau_nm += (f / hn) * hw;
     f_max = std::max(f_max, f);
   }
   return f_max;
@@ -342,8 +357,9 @@ double edge_torques(const EdgeParams& p, const EdgeSet& es, uint8_t free_joints,
     const double rate_in_mps = -c.g.dot(dq_radps) / hn;
     // Inverse mass along the edge (metric of L): a force f along it accelerates its depth by f gmg / |h|^2.
     const double m_inv = gmg / (hn * hn);
-    const double D = std::min(p.damping_nspm, 0.5 / (m_inv * dt_s));
     const double K = std::min(p.stiffness_npm, 0.25 / (m_inv * dt_s * dt_s));
+    // At most critical damping with the spring (a slower creep to rest helps nothing).
+    const double D = std::min({p.damping_nspm, 0.5 / (m_inv * dt_s), 2.0 * std::sqrt(K / m_inv)});
     const double f = clampd(K * std::max(depth_m, 0.0) + D * rate_in_mps, 0.0, p.max_force_n);
     if (!std::isfinite(f)) continue;
     tau_nm += (f / hn) * g;

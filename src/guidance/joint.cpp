@@ -72,6 +72,21 @@ void limit_speed(const CycleParams& p, const Mode& md, const Mat6& J, const Pose
     if (is_free(md.free, i)) dq[i] *= sc;
 }
 
+/// In joint space a joint edge (a joint's limit, the wrist's J5) measures its depth and spring by
+/// what a radian of that joint does at P: |h| = 1 / sqrt(|dP/dq_i|^2 + L^2) (a rotation of 1 rad
+/// counts as L metres), so the zone resists a joint as stiffly as the operator pushes it.
+void joint_metric(const Mat6& J_P, EdgeSet& es) {
+  const double L2 = es.length_m * es.length_m;
+  for (int k = 0; k < es.n; ++k) {
+    EdgeConstraint& c = es.c[size_t(k)];
+    const int e = int(c.edge);
+    const int i = c.edge == Edge::wrist ? 4 : e - int(Edge::joint1);
+    if (i < 0 || i >= kin::kJoints) continue;  // reach, shoulder: their task-space |h|
+    c.h_norm = 1.0 / std::sqrt(J_P.block<3, 1>(0, i).squaredNorm() + L2);
+    if (c.edge == es.nearest) es.nearest_depth_m = (c.zone - c.margin) / c.h_norm;
+  }
+}
+
 }  // namespace
 
 void joint_cycle(const CycleParams& p, const Mode& md, const CycleInputs& in, double k, double dt, CycleState& s,
@@ -88,6 +103,7 @@ void joint_cycle(const CycleParams& p, const Mode& md, const CycleInputs& in, do
   EdgeSet& es = s.edges;
   if (es.skip == 0) kin::linearise(kp, q, s.ik.lin);
   find_edges(p.edges, kp, s.ik.lin, q, p.flange_T_P, dt, es);
+  joint_metric(J, es);
   s.edge = es.nearest;
   s.edge_depth_m = es.nearest_depth_m;
   s.edge_force_n = es.n > 0 ? edge_torques(p.edges, es, md.free, inv_m, dt, dq0, tau) : 0.0;

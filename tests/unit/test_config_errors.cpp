@@ -723,6 +723,37 @@ TEST(ConfigErrors, GuidanceModesLoad) {
   EXPECT_EQ(c2.guidance.modes[3].max_speed, 0.05);
 }
 
+TEST(ConfigErrors, JointSpaceModes) {
+  Config c;
+  Diagnostics d;
+  const std::string l = "    - {name: joints, space: joint, free: [1, 0, 0, 0, 0, 1], joint_damping: [50, 60, 40, 3, 3, 1.5]}";
+  ASSERT_TRUE(load_config_string(with_guidance().set(52, l).text(), "g.yaml", c, d)) << d.str();
+  const GuidanceModeConfig& j = c.guidance.modes[3];
+  EXPECT_TRUE(j.joint_space);
+  EXPECT_TRUE(j.free[0] && j.free[5] && !j.free[1]);
+  EXPECT_EQ(j.joint_damping[0], 50.0);
+  EXPECT_EQ(j.joint_damping[5], 1.5);
+  EXPECT_EQ(j.joint_inertia[0], 8.0);  // the default
+  EXPECT_EQ(j.joint_inertia[5], 0.2);
+  EXPECT_FALSE(c.guidance.modes[0].joint_space);  // cartesian is the default
+  {  // frame tool means nothing with space joint
+    const std::string e = "    - {name: joints, space: joint, frame: tool, free: [1, 0, 0, 0, 0, 0]}";
+    auto r = fails_at(with_guidance().set(52, e).text(), "guidance.modes[3].frame", 52, col_of(e, "tool"), 1);
+    EXPECT_TRUE(r);
+    EXPECT_NE(std::string(r.message()).find("space: joint"), std::string::npos) << r.message();
+  }
+  {  // unknown space, inertia <= 0, a damping list of the wrong length
+    const std::string e = "    - {name: joints, space: joints}";
+    EXPECT_TRUE(fails_at(with_guidance().set(52, e).text(), "guidance.modes[3].space", 52, col_of(e, "joints}"), 1));
+    const std::string e2 = "    - {name: joints, space: joint, joint_inertia: [1, 1, 0, 1, 1, 1]}";
+    EXPECT_TRUE(fails_at(with_guidance().set(52, e2).text(), "guidance.modes[3].joint_inertia[2]", 52,
+                         col_of(e2, "0, 1, 1, 1]"), 1));
+    const std::string e3 = "    - {name: joints, space: joint, joint_damping: [1, 1, 1]}";
+    EXPECT_TRUE(fails_at(with_guidance().set(52, e3).text(), "guidance.modes[3].joint_damping", 52,
+                         col_of(e3, "[1, 1, 1]"), 1));
+  }
+}
+
 TEST(ConfigErrors, GuidanceAbsentIsOneFreeMode) {
   Config c;
   Diagnostics d;

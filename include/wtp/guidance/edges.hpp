@@ -67,7 +67,8 @@ struct EdgeConstraint {
   double margin = 0.0;    ///< e - e_stop at the joints of the cycle (m or rad; < zone; <= 0 at or past the stop line)
   double zone = 1.0;      ///< the zone's width (same unit)
   Vec6 h = Vec6::Zero();  ///< de/dt per twist [v (m/s); w (rad/s)] of P, world
-  double h_norm = 1.0;    ///< |h| in the metric of L (e per metre), > 0
+  double h_norm = 1.0;    ///< |h| over the part of the twist the edge holds, metric of L (e per metre), > 0:
+                          ///< reach, shoulder the translation of P; wrist the rotation; a joint limit both
   double brake = 1.0;     ///< deceleration of e the envelope plans with (e per s^2), > 0
   Joints g = Joints::Zero();  ///< de/dq per joint (e per rad): the edge in joint space
 };
