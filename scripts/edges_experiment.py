@@ -121,7 +121,17 @@ def analyse(rows, name):
                 curve=curve, t=t, P=P)
 
 
-def plot(results, out):
+def stiffness_of(config):
+    """safety.edges.stiffness of the configuration (N/m), its default 2000 without one."""
+    if not config:
+        return 2000.0
+    import yaml
+    with open(config) as f:
+        c = yaml.safe_load(f) or {}
+    return float(((c.get("safety") or {}).get("edges") or {}).get("stiffness", 2000.0))
+
+
+def plot(results, out, stiffness):
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -130,13 +140,18 @@ def plot(results, out):
         print("  (no matplotlib: plots left out)")
         return
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    dmax = 0.0
     for r in results:
         if r["curve"]:
             d, f = zip(*r["curve"])
-            ax.plot([1e3 * x for x in d], f, ".", ms=2, label=r["name"])
+            line = ax.plot([1e3 * x for x in d], f, ".", ms=2, label=r["name"])
+            ax.plot([1e3 * d[-1]], [f[-1]], "o", ms=6, mfc="none", color=line[0].get_color())
+            dmax = max(dmax, max(d))
+    # The zone's spring: where every push comes to rest (circles), the damper's share gone.
+    ax.plot([0, 1e3 * dmax], [0, stiffness * dmax], "k--", lw=1, label=f"K depth, K = {stiffness:g} N/m")
     ax.set_xlabel("depth into the edge zone (mm, metric of L = 0.1 m)")
     ax.set_ylabel("resisting force (N)")
-    ax.set_title("(h) edges: resisting force against depth")
+    ax.set_title("(h) edges: resisting force against depth (spring + damper; o = at rest)")
     ax.legend(fontsize=6, ncol=2)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
@@ -156,7 +171,7 @@ def plot(results, out):
     print(f"  {out}/h_edge_force.png, {out}/h_edge_paths.png")
 
 
-def report(logs, out):
+def report(logs, out, config):
     paths = sorted(glob.glob(os.path.join(logs, "h_*.csv")))
     if not paths:
         print(f"edges_experiment.py: no h_*.csv in {logs}", file=sys.stderr)
@@ -171,7 +186,7 @@ def report(logs, out):
     bad = [r["name"] for r in results if not r["ok"]]
     print(f"  {len(results) - len(bad)} of {len(results)} pushes meet every target"
           f" (no fault, rest < 5 mm/s 1 s after the edge, accel <= 1, pulled back >= 40 mm in 2 s)")
-    plot(results, out)
+    plot(results, out, stiffness_of(config))
     return 1 if bad else 0
 
 
@@ -185,11 +200,12 @@ def main():
     r = sub.add_parser("report")
     r.add_argument("--logs", required=True)
     r.add_argument("--out", required=True)
+    r.add_argument("--config", help="the configuration of the runs (its safety.edges.stiffness is drawn)")
     a = ap.parse_args()
     if a.cmd == "config":
         write_config(a.cell, a.modes, a.out)
         return 0
-    return report(a.logs, a.out)
+    return report(a.logs, a.out, a.config)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 # (section 4), a teach/playback session, the guidance modes, production
 # playback, a tool identification (the sensor carrying another tool than
 # the configured one) and a scan to program (a walked curve reduced to its
-# significant points, played back); logs, plots, the tool file and a summary
+# significant points, played back), the edges of the arm (pushes into the
+# reach, the singularities and every joint limit); logs, plots, the tool file and a summary
 # table go to BUILD/run/.
 set -euo pipefail
 build=${1:-build}
@@ -55,7 +56,7 @@ for s in config/scenarios/h_*.yaml; do
   n=$(basename "$s" .yaml)
   "$wtp" sim --config "$out/h_cell.yaml" --scenario "$s" --log "$out/$n.csv" --seed 1 --quiet
 done
-/usr/bin/python3 scripts/edges_experiment.py report --logs "$out" --out "$out" | tee "$out/h_edges.figures.txt" \
+/usr/bin/python3 scripts/edges_experiment.py report --logs "$out" --out "$out" --config "$out/h_cell.yaml" | tee "$out/h_edges.figures.txt" \
   | sed 's/^/  /'
 
 echo "== plots"
