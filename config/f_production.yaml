@@ -234,6 +234,11 @@ safety:                    # (required)
 #   scale      float (0, 1] (1): factor on the operator's wrench (fine positioning)
 #   max_speed  float > 0 m/s (safety.max_tcp_speed): speed limit of P, flange, TCP and the monitored
 #              points in this mode, at most safety.max_tcp_speed
+#   space      cartesian | joint (cartesian): joint = the flags of `free` are the joints J1..J6; the
+#              operator's wrench becomes joint torques J^T w, each free joint a virtual inertia with
+#              damping, a locked joint does not move at all (config/guidance.md "Joint-space modes")
+#   joint_inertia  6 floats (0, 1000] kg m^2 ([8, 8, 6, 0.3, 0.3, 0.2]): space joint: each joint's inertia
+#   joint_damping  6 floats (0, 10000] N m s/rad ([60, 60, 40, 3, 3, 2]): space joint: each joint's damping
 guidance:                  # (optional)
   modes:                   # list of 1 to 8 modes (required)
     - {name: free}
@@ -241,6 +246,8 @@ guidance:                  # (optional)
     - {name: along_tool_z, free: [0, 0, 1, 0, 0, 0], frame: tool}    # a straight move along the tool axis
     - {name: table, free: [1, 1, 0, 0, 0, 1], frame: world}          # a point on a table: x, y, turn about z
     - {name: fine, scale: 0.25, max_speed: 0.05}                     # every axis, a quarter of the push, 50 mm/s
+  # - {name: base, space: joint, free: [1, 0, 0, 0, 0, 0], joint_inertia: [8, 8, 6, 0.3, 0.3, 0.2], joint_damping: [60, 60, 40, 3, 3, 2]}
+  #                          a joint-space mode (J1 alone), left out here: e_guidance steps through the five above
 
 # Teaching and playback.
 program:                   # (optional)

@@ -2,7 +2,7 @@
 # appends this block to config/cell.yaml without its walls): the Cartesian
 # `free` mode, then one joint-space mode per joint with that joint alone free
 # (config/guidance.md "Joint-space modes"); the pendant's `mode` button steps
-# through them, so config/scenarios/h_jointN.yaml presses it N times.
+# through them, so the scenario h_jointN.yaml (config/scenarios/) presses it N times.
 guidance:
   modes:
     - {name: free}

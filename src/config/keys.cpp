@@ -851,13 +851,15 @@ void mode_speed(Reading& r, const std::string& at) {
   }
 }
 
-// A joint-space mode's flags are joints: a tool frame means nothing there.
+// A joint-space mode's flags are joints: a tool frame means nothing there (checked once `space`,
+// which the table reads after `frame`, is known; reported at `frame`).
 void mode_joint_frame(Reading& r, const std::string& at) {
-  if (r.got(at) != Got::ok) return;
+  const std::string frame = at.substr(0, at.size() - std::string("space").size()) + "frame";
+  if (r.got(at) != Got::ok || r.got(frame) != Got::ok) return;
   const auto* m = static_cast<const GuidanceModeConfig*>(r.item);
   if (m->joint_space && m->tool_frame) {
-    r.error(at, "`frame: tool` has no meaning with `space: joint` (its flags are the joints J1..J6)");
-    r.fail(at);
+    r.error(frame, "`frame: tool` has no meaning with `space: joint` (its flags are the joints J1..J6)");
+    r.fail(frame);
   }
 }
 
@@ -913,7 +915,7 @@ std::vector<Rule> build_rules() {
            " letters, digits, `_` and `-`; no two modes share a name",
        mode_names},
       {{"guidance.modes[].max_speed"}, "`guidance.modes[].max_speed` <= `safety.max_tcp_speed`", mode_speed},
-      {{"guidance.modes[].frame"}, "`guidance.modes[].frame` is `world` in a mode with `space: joint`", mode_joint_frame},
+      {{"guidance.modes[].space"}, "`guidance.modes[].frame` is `world` in a mode with `space: joint`", mode_joint_frame},
       {{"can"}, "`can.udp_port` differs from `c4g.port` (both are UDP ports of the box)", udp_ports_differ},
       {{"program.blend"}, "`program.blend` is 0 (no blend) or at least 0.001 m", blend_radius},
   };

@@ -130,7 +130,8 @@ TEST_P(EdgesExperiment, RestsAtTheEdgeAndPullsBack) {
   static const Config cfg = h_config();
   Scenario sc;
   std::string err;
-  ASSERT_TRUE(testsupport::load_scenario_file(std::string("config/scenarios/h_") + k.name + ".yaml", sc, &err)) << err;
+  const std::string file = std::string("config/scenarios/") + "h_" + k.name + ".yaml";
+  ASSERT_TRUE(testsupport::load_scenario_file(file, sc, &err)) << err;
   SimRig rig;
   ASSERT_TRUE(rig.init(cfg, sc, 1, nullptr, &err)) << err;
   rig.run();

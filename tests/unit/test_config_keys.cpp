@@ -547,6 +547,26 @@ TEST(CellYaml, HoldsEveryKeyOfTheTable) {
     for (const Node& item : n->items)
       for (const std::string& key : item.keys) item_keys.insert(prefix + key);
   }
+  // ... and of a mode shown commented out ("  # - {...}" in guidance.modes), which must load once
+  // uncommented, like a commented-out key.
+  bool in_guidance = false;
+  std::string enabled;
+  for (const std::string& line : split_lines(text)) {
+    if (!line.empty() && line[0] != ' ' && line[0] != '#') in_guidance = line.rfind("guidance:", 0) == 0;
+    const std::size_t h = line.find("# - {");
+    const bool item = in_guidance && h != std::string::npos && line.find_first_not_of(' ') == h;
+    enabled += (item ? line.substr(0, h) + "  " + line.substr(h + 2) : line) + "\n";
+    if (!item) continue;
+    Node shown;
+    Diagnostics di;
+    ASSERT_TRUE(parse_yaml_string(line.substr(h + 2), "cell.yaml", shown, di)) << di.str() << line;
+    ASSERT_TRUE(shown.is_sequence() && shown.items.size() == 1u) << line;
+    for (const std::string& key : shown.items[0].keys) item_keys.insert("guidance.modes[]." + key);
+  }
+  Config with_shown;
+  Diagnostics dl;
+  EXPECT_TRUE(load_config_string(enabled, "cell.yaml", with_shown, dl)) << dl.str();
+  EXPECT_GT(with_shown.guidance.modes.size(), 5u);  // the shown mode is one more
   for (const Key& k : key_table()) {
     if (item_row(k)) {
       EXPECT_EQ(item_keys.count(k.path), 1u) << k.path << " is in no item of config/cell.yaml";
