@@ -123,6 +123,7 @@ class ScenarioLoader {
         s_.drive_on_at > s_.duration)
       d_.error(r.mark_of("drive_on_at"), "drive_on_at", "must be <= duration = " + fmt_num(s_.duration),
                r.get("drive_on_at")->describe());
+    surfaces(r.get("surfaces"));
     for (int l = 0; l < kLists; ++l) {
       const Node* n = r.get(kListNames[l]);
       if (l == kOperator && n && n->is_mapping()) {
@@ -249,6 +250,39 @@ class ScenarioLoader {
                "must be after the grip (the first enabling key at center, t = " + fmt_num(x.grip_t) +
                    "): the first move starts there",
                fmt_num(k.t));
+    }
+  }
+
+  // `surfaces:` a short list of planes {point, normal, stiffness, friction}.
+  void surfaces(const Node* n) {
+    if (n == nullptr || n->is_null()) return;
+    if (!n->is_sequence()) {
+      d_.error(n->mark, "surfaces", "expected a sequence of planes {point: [x, y, z], normal: [x, y, z], stiffness: N/m, friction: mu}",
+               n->describe());
+      return;
+    }
+    if (n->items.size() > kMaxSurfaces) {
+      d_.error(n->items[kMaxSurfaces].mark, index_path("surfaces", kMaxSurfaces),
+               "at most " + std::to_string(kMaxSurfaces) + " surfaces", "a sequence of " + std::to_string(n->items.size()));
+      return;
+    }
+    for (std::size_t i = 0; i < n->items.size(); ++i) {
+      const std::string p = index_path("surfaces", i);
+      MapReader k(&n->items[i], p, d_);
+      if (!k.ok()) continue;
+      SurfaceSpec sf;
+      k.vec<3>("point", sf.point, Range::closed(-10.0, 10.0), Req::required);
+      const bool nok = k.vec<3>("normal", sf.normal, Range::closed(-1e3, 1e3), Req::required) && k.get("normal");
+      k.num("stiffness", sf.stiffness_npm, Range::closed(100.0, 1e7), Req::required);
+      k.num("friction", sf.friction, Range::closed(0.0, 2.0), Req::required);
+      if (nok && !(sf.normal.norm() >= 1e-6)) {
+        d_.error(k.mark_of("normal"), join_path(p, "normal"), "must not be zero (the direction out of the material)",
+                 k.get("normal")->describe());
+      } else if (nok) {
+        sf.normal.normalize();
+      }
+      k.finish();
+      s_.surfaces.push_back(sf);
     }
   }
 

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "wtp/can/can.hpp"
+#include "wtp/sim/contact.hpp"
 
 namespace wtp {
 
@@ -90,6 +91,9 @@ bool SimCell::init(const Config& cfg, const C4gSimConfig& c4g, const Scenario& s
   node_id_ = uint8_t(cfg.can.node_id);
   flange_T_S_ = cfg.robot.flange_to_sensor.pose();
   flange_T_P_ = flange_T_S_ * cfg.tool.grasp.pose();
+  flange_T_tcp_ = flange_T_P_ * cfg.tool.tcp.pose();
+  have_contact_prev_ = false;
+  contact_normal_n_ = 0.0;
   hand_.reset();
   have_J_prev_ = false;
   simulate_pendant_ = opt.simulate_pendant;
@@ -226,6 +230,30 @@ Vec3 SimCell::hand_step(double t, const Joints& q) {
   return hand_.step(h, t, h.grip_t >= 0.0 && t >= h.grip_t, P.p, v, a);
 }
 
+// The surfaces' force on the TCP at q (config/scenario.md "Surfaces") as a
+// wrench at P, world frame [force; torque about P]: it then reaches the
+// gauges as the operator's wrench does. The TCP's velocity is the servo's
+// (J dq), or differenced from the positions of a real controller.
+Vec6 SimCell::contact_step(double t, const Joints& q) {
+  Mat6 J;
+  const Pose tcp = kin::jacobian(kin_, q, flange_T_tcp_, J);
+  Joints dq = Joints::Zero();
+  if (ctrl_) {
+    for (int i = 0; i < 6; ++i) dq[i] = ctrl_->dq_rad_s()[size_t(i)];
+  } else if (have_contact_prev_ && t > t_contact_prev_) {
+    dq = (q - q_contact_prev_) / (t - t_contact_prev_);
+  }
+  q_contact_prev_ = q;
+  t_contact_prev_ = t;
+  have_contact_prev_ = true;
+  const sim::ContactForce c = sim::surface_contact(sc_->surfaces, tcp.p, J.topRows<3>() * dq);
+  contact_normal_n_ = c.normal_n;
+  const Vec3 p_P = (tcp * flange_T_tcp_.inverse() * flange_T_P_).p;
+  Vec6 w;
+  w << c.f_world_n, (tcp.p - p_P).cross(c.f_world_n);
+  return w;
+}
+
 void SimCell::advance_to(int64_t t_ns) {
   const double t = double(t_ns - origin_ns_) * 1e-9;
   if (sim_port_) sim_port_->set_now_ns(t_ns);
@@ -235,7 +263,8 @@ void SimCell::advance_to(int64_t t_ns) {
   // brought to every minor frame (not only to its packets), so the hand
   // feels the arm's motion at 10 kHz.
   const bool hand = sc_->hand.enabled;
-  if (hand && sim_port_) sim_port_->advance_dynamics_to(t_ns);
+  const bool touch = !sc_->surfaces.empty();
+  if ((hand || touch) && sim_port_) sim_port_->advance_dynamics_to(t_ns);
 
   // Sensor physics at the robot's actual pose. The joints change at the
   // controller's 2 ms packets only: the sensor's orientation is recomputed
@@ -250,6 +279,7 @@ void SimCell::advance_to(int64_t t_ns) {
   }
   Vec6 w = t >= 0 ? operator_wrench_at(*sc_, t) : Vec6::Zero();
   if (hand && t >= 0) w.head<3>() += hand_step(t, q);
+  if (touch) w += contact_step(t, q);
   SimSensorInputs in;
   in.f_h_world_n = w.head<3>();
   in.tau_h_world_nm = w.tail<3>();

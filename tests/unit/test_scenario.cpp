@@ -488,3 +488,31 @@ TEST(ScenarioErrors, SensorDriftRate) {
   EXPECT_TRUE(fails_at(kHead + "faults:\n  - {t: 1, kind: c4g_drop, duration: 1, rate: [0, 0, 0, 0, 0, 0]}\n",
                        "faults[0].rate", 4, 0));
 }
+
+TEST(Scenario, SurfacesLoadWithTheirNormalMadeUnit) {
+  Scenario s;
+  Diagnostics d;
+  ASSERT_TRUE(load_scenario_string(kHead + "surfaces:\n  - {point: [1, 0, 0.5], normal: [0, 0, 2], stiffness: 20000, friction: 0.3}\n",
+                                   "s.yaml", s, d))
+      << d.str();
+  ASSERT_EQ(s.surfaces.size(), 1u);
+  EXPECT_EQ(s.surfaces[0].point, Vec3(1, 0, 0.5));
+  EXPECT_EQ(s.surfaces[0].normal, Vec3(0, 0, 1));  // 2 along z, scaled to unit length
+  EXPECT_EQ(s.surfaces[0].stiffness_npm, 20000.0);
+  EXPECT_EQ(s.surfaces[0].friction, 0.3);
+}
+
+TEST(ScenarioErrors, SurfaceKeys) {
+  const std::string a = kHead + "surfaces:\n  - {point: [1, 0, 0.5], normal: [0, 0, 0], stiffness: 20000, friction: 0.3}\n";
+  EXPECT_TRUE(fails_at(a, "surfaces[0].normal", 4, 34));
+  const std::string b = kHead + "surfaces:\n  - {point: [1, 0, 0.5], normal: [0, 0, 1], stiffness: 1, friction: 0.3}\n";
+  EXPECT_TRUE(fails_at(b, "surfaces[0].stiffness", 4, 0));
+  const std::string c = kHead + "surfaces:\n  - {point: [1, 0, 0.5], normal: [0, 0, 1], stiffness: 1e4, friction: -1}\n";
+  EXPECT_TRUE(fails_at(c, "surfaces[0].friction", 4, 0));
+  const std::string e = kHead + "surfaces:\n  - {point: [1, 0], normal: [0, 0, 1], stiffness: 1e4, friction: 0}\n";
+  EXPECT_TRUE(fails_at(e, "surfaces[0].point", 4, 0));
+  const std::string f = kHead + "surfaces: {point: [1, 0, 0]}\n";
+  EXPECT_TRUE(fails_at(f, "surfaces", 3, 0));
+  const std::string g = kHead + "surfaces:\n  - {point: [1, 0, 0], normal: [0, 0, 1], stiffness: 1e4}\n";
+  EXPECT_TRUE(fails_at(g, "surfaces[0].friction", 4, 0));
+}

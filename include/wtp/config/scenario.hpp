@@ -101,6 +101,18 @@ struct TrueToolSpec {
   Vec3 com = Vec3::Zero();  ///< centre of mass in S, m, each -10..10 (as tool.com)
 };
 
+/// `surfaces:` one plane of the simulated cell that the TCP touches (config/scenario.md
+/// "Surfaces"): behind the plane (against the normal) the tool tip feels the reaction
+/// stiffness x depth along the normal and Coulomb friction against its sliding.
+struct SurfaceSpec {
+  Vec3 point = Vec3::Zero();             ///< m, world: a point of the plane, each -10..10
+  Vec3 normal = Vec3(0, 0, 1);           ///< unit (normalised on load), world: out of the material
+  double stiffness_npm = 0.0;            ///< N/m, [100, 1e7]: reaction per metre of depth
+  double friction = 0.0;                 ///< Coulomb coefficient, [0, 2]: tangential force / normal force
+};
+/// Most planes in `surfaces`.
+constexpr std::size_t kMaxSurfaces = 16;
+
 /// A whole scenario. Every list has strictly increasing times in [0, duration].
 struct Scenario {
   double duration = 0.0;                   ///< s of simulated time, (0, kMaxScenarioDuration_s] (required)
@@ -113,6 +125,7 @@ struct Scenario {
   std::vector<EnableKey> enabling;         ///< `enabling:`
   std::vector<PendantPress> pendant;       ///< `pendant:`
   std::vector<FaultInjection> faults;      ///< `faults:`
+  std::vector<SurfaceSpec> surfaces;       ///< `surfaces:` planes the TCP touches (at most kMaxSurfaces)
   std::string source;                      ///< file name it was loaded from
 };
 

@@ -106,6 +106,8 @@ class SimCell {
   const ScenarioC4gPort& c4g_port() const { return *port_; }
   /// The operator's hand of a `model: hand` scenario (its last force, intent, grip).
   const HandSim& hand() const { return hand_; }
+  /// The surfaces' normal reaction on the TCP at the last advance, N (>= 0; 0 without surfaces).
+  double contact_normal_n() const { return contact_normal_n_; }
   uint32_t heartbeats_seen() const { return heartbeats_; }
   uint32_t emcy_seen() const { return emcy_; }
   uint32_t diag_frames_seen() const { return diag_; }
@@ -115,6 +117,7 @@ class SimCell {
   void pendant_frame(double t_s);
   void apply_faults(double t_s);
   Vec3 hand_step(double t_s, const Joints& q);
+  Vec6 contact_step(double t_s, const Joints& q);
 
   const Scenario* sc_ = nullptr;
   kin::KinParams kin_{};
@@ -146,6 +149,12 @@ class SimCell {
   double t_hand_prev_ = 0.0;
   bool have_J_prev_ = false;
   Joints q_hand_prev_ = Joints::Zero();
+  // the scenario's surfaces: the TCP in the flange, its last contact
+  Pose flange_T_tcp_{};
+  Joints q_contact_prev_ = Joints::Zero();
+  double t_contact_prev_ = 0.0;
+  bool have_contact_prev_ = false;
+  double contact_normal_n_ = 0.0;
   uint32_t heartbeats_ = 0, emcy_ = 0, diag_ = 0;
   uint8_t node_id_ = 0x10;
 };
