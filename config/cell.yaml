@@ -247,6 +247,7 @@ program:                   # (optional)
   contact_force: 40        # float 5..1000 N (40): operator force at P that stops playback (fault contact);
                            #   above a hand resting on the handle, below the sensor range (130 N)
   contact_torque: 4        # float 0.5..100 N m (4): operator torque at P that stops playback (fault contact)
+  force_search: 0.02       # float 0.001..0.1 m (0.02): force points: how far the TCP may advance along its z axis beyond the taught pose without contact (then fault contact_lost)
 
 # Run log (`wtp run`).
 log:                       # (optional)

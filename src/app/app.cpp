@@ -64,7 +64,8 @@ bool check_program_options(const AppOptions& o, const Config* cfg, Program& in, 
   if (!o.program_in.empty()) {
     Diagnostics d;
     const Pose tool = cfg != nullptr ? flange_T_tcp(*cfg) : Pose{};
-    if (!load_program(o.program_in, in, d, cfg != nullptr ? &tool : nullptr)) {
+    if (!load_program(o.program_in, in, d, cfg != nullptr ? &tool : nullptr) ||
+        (cfg != nullptr && !check_program_forces(in, cfg->program.contact_force, d))) {
       d.print(std::cerr);
       return false;
     }

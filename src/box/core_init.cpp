@@ -145,6 +145,7 @@ void init_motion(const Config& cfg, const CellParams& cell, const BoxOptions& op
   p.defaults.move = cfg.program.move_linear ? MoveType::linear : MoveType::joint;
   p.contact_force_n = cfg.program.contact_force;
   p.contact_torque_nm = cfg.program.contact_torque;
+  p.force.search_m = cfg.program.force_search;
   p.max_tcp_speed_mps = cfg.safety.max_tcp_speed;
   p.C_inv = cfg.sensor.calibration.matrix_inv;
 }

@@ -15,8 +15,10 @@ struct Candidate {
 };
 
 // ---- playback (stage_playback.cpp)
-/// One playback cycle from the references being sent `cmd`.
-void playback_step(const JointCommand& cmd, double dt_s, PlaybackStage& s, Candidate& out);
+/// One playback cycle from the references being sent `cmd`; on a force point
+/// the force loop along tool z on the wrench `w` offsets the path's references.
+void playback_step(const JointCommand& cmd, const WrenchAtP& w, const CellParams& cell, const MotionParams& p,
+                   double dt_s, PlaybackStage& s, Candidate& out);
 /// Not in playback this cycle (state st): a plan in progress is cancelled.
 void playback_idle(BoxState st, const JointCommand& cmd, PlaybackStage& s);
 /// Edges of this cycle: override while playing, the button that started playback.

@@ -20,6 +20,7 @@ std::string csv_header() {
   h += ",c4g_answered,c4g_early,c4g_foreign,c4g_malformed,c4g_implausible,c4g_restarts";
   h += ",drift_f";
   h += ",edge,edge_depth,edge_force";
+  h += ",f_contact";
   return h;
 }
 
@@ -127,6 +128,7 @@ size_t csv_row(const CycleRecord& r, char* buf, size_t cap) {
   o.ch(',');
   o.str(r.edge != nullptr ? r.edge : "none");
   o.num(r.edge_depth); o.num(r.edge_force);
+  o.num(r.f_contact);
   o.ch('\n');
   if (!o.ok) return 0;
   return size_t(o.p - buf);

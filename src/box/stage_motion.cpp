@@ -100,7 +100,7 @@ void motion(const MotionInputs& in, const CellParams& cell, const MotionParams& 
   if (st != BoxState::guiding) guidance::idle(p.guide, s.guide);
   else if (advance) reanchor = guide(in, p, dt, s, cand, out);
   if (st != BoxState::playback) playback_idle(st, cmd, s.play);
-  else if (advance) playback_step(cmd, dt, s.play, cand);
+  else if (advance) playback_step(cmd, in.wrench, cell, p, dt, s.play, cand);
   if (st != BoxState::identify) identify_idle(s.ident, reports.tool);
   else if (advance) identify_step(in, cell, dt, s.ident, cand, reports.update, reports.tool);
   report_refusal(cmd, t_s, s.play, reports.program);
@@ -117,6 +117,9 @@ void motion(const MotionInputs& in, const CellParams& cell, const MotionParams& 
   out.program_done = s.play.done;
   out.identify_done = s.ident.done;
   out.contact = playback_contact(in.wrench, st, p);
+  out.contact_lost = st == BoxState::playback && s.play.force.loop.lost;
+  // The measured force along the TCP's z axis of these references, pressing positive (log column f_contact).
+  out.f_contact_n = -(out.measure.flange.R * cell.watched.flange_T_tcp.R).col(2).dot(in.wrench.w.f_h_raw_n);
 }
 
 void motion_buttons(ButtonMask edges, const SafetyOutputs& verdict, const JointCommand& cmd, const WrenchAtP& wrench,

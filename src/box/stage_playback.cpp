@@ -24,12 +24,36 @@ bool start_plan(const Joints& q, PlaybackStage& s) {
   return ok;
 }
 
+// The force loop of this cycle (config/playback.md "Force points"): the path's
+// references of s.force offset along tool z; target_n the force of the motion
+// being played (0: none, a run in progress releases).
+void force_cycle(const WrenchAtP& w, const CellParams& cell, const MotionParams& p, double target_n, bool on_point,
+                 double dt, PlaybackStage& s, Candidate& out) {
+  ForceRun& f = s.force;
+  if (!(target_n > 0.0) && !force::active(f.loop)) return;
+  const Pose tcp = kin::fk(cell.ik.kin, out.q_rad, cell.watched.flange_T_tcp);
+  force::ForceInput in;
+  in.target_n = target_n;
+  in.f_n = -tcp.R.col(2).dot(w.w.f_h_raw_n);
+  in.on_point = on_point;
+  if (!w.w.finite || !std::isfinite(in.f_n)) {
+    out.non_finite = true;  // no force, no force loop: the supervisor stops
+    return;
+  }
+  force::step(p.force, in, dt, f.loop);
+  if (!force::offset_along_tool_z(cell.ik.kin, cell.watched.flange_T_tcp, f.q_path_rad, f.dq_path_rad, f.loop.z_m,
+                                  f.loop.dz_mps, out.q_rad, out.dq_rad))
+    out.non_finite = true;
+}
+
 }  // namespace
 
-void playback_step(const JointCommand& cmd, double dt, PlaybackStage& s, Candidate& out) {
+void playback_step(const JointCommand& cmd, const WrenchAtP& w, const CellParams& cell, const MotionParams& p,
+                   double dt, PlaybackStage& s, Candidate& out) {
   if (!s.started) {
     s.started = true;
     s.done = false;
+    s.force = ForceRun{};  // planned from the references being sent, offset included
     // Nothing to play (a step beyond either end, an empty program): the
     // references stay where they are and the state ends at once.
     if (!start_plan(cmd.q_rad, s)) {
@@ -37,6 +61,15 @@ void playback_step(const JointCommand& cmd, double dt, PlaybackStage& s, Candida
       s.segment = -1;
       return;
     }
+  }
+  if (!s.traj.active() && force::active(s.force.loop)) {
+    // The program ended on a force point: release on the last sample, back to the path, then done.
+    out.q_rad = s.force.q_path_rad;
+    out.dq_rad.setZero();
+    s.force.dq_path_rad.setZero();
+    force_cycle(w, cell, p, 0.0, false, dt, s, out);
+    s.done = false;
+    return;
   }
   if (!s.traj.active()) {
     // Finished: the last sample (at rest on the point) was sent in the
@@ -73,6 +106,10 @@ void playback_step(const JointCommand& cmd, double dt, PlaybackStage& s, Candida
   }
   out.q_rad = smp.q;
   out.dq_rad = smp.dq;
+  s.force.q_path_rad = smp.q;
+  s.force.dq_path_rad = smp.dq;
+  const double target_n = smp.target >= 0 && smp.target < s.traj.point_count() ? s.traj.point(smp.target).force_n : 0.0;
+  force_cycle(w, cell, p, target_n, smp.at_point || smp.dwell, dt, s, out);
   s.done = false;
 }
 
@@ -80,6 +117,7 @@ void playback_idle(BoxState st, const JointCommand& cmd, PlaybackStage& s) {
   s.started = false;
   s.done = false;
   s.segment = -1;
+  if (s.force.loop.lost || force::active(s.force.loop)) s.force = ForceRun{};  // the next plan starts where it stands
   if (s.traj.active()) s.traj.cancel();  // stopped on the path: `play` goes on from the last point passed
   // Guided away from the point it rested on: a step back goes to that point first.
   if (st == BoxState::guiding && s.traj.at_point()) {

@@ -100,6 +100,7 @@ void fill_row(const RecordInputs& in, const control::SentKinematics& k, const To
   r.edge = guidance::to_string(g.edge);
   r.edge_depth = g.edge_depth_m;
   r.edge_force = g.edge_force_n;
+  r.f_contact = in.motion.f_contact_n;
   r.override_pct = in.play.override_pct;
   r.stability = g.observer.index;
   r.adapt = g.observer.adapt;

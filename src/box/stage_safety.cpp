@@ -51,6 +51,7 @@ SafetyInputs inputs(const PendantReading& pendant, ButtonMask edges, Enable enab
   in.program_done = motion.program_done;
   in.identify_done = motion.identify_done;
   in.contact = motion.contact;
+  in.contact_lost = motion.contact_lost;
   in.q_ref_rad = cmd.q_rad;
   in.dq_ref_rad = cmd.dq_rad;
   in.q_actual_rad = link.has_actual ? link.q_actual_rad : cmd.q_rad;

@@ -679,6 +679,10 @@ void program_log(T& t) {
   t.push_back(Key::number("program.contact_torque", Range::closed(0.5, 100.0)).def(4.0).in("N m")
                   .means("operator torque at P that stops playback (fault `contact`)")
                   .at<&Config::program, &P::contact_torque>());
+  t.push_back(Key::number("program.force_search", Range::closed(0.001, 0.1)).def(0.02).in("m")
+                  .means("force points: how far the TCP may advance along its z axis beyond the taught pose "
+                         "without contact (then fault `contact_lost`)")
+                  .at<&Config::program, &P::force_search>());
   t.push_back(Key::section("log").means("the run log of `wtp run`").read_on("config/log.md"));
   t.push_back(Key::integer("log.max_bytes", 1000000, INT64_MAX).def(100000000).in("bytes")
                   .means("size cap of one log file").at<&Config::log, &LogConfig::max_bytes>());

@@ -69,6 +69,10 @@ class PointReader {
       pt.blend_m = v;
     if (r.get("dwell") && r.num("dwell", v, Range::closed(0.0, kMaxDwell_s)) && zero_or_at_least(r, p, "dwell", v, kMinDwell_s, "s"))
       pt.dwell_s = v;
+    if (r.get("force") && r.num("force", v, Range::closed(0.0, kMaxPointForce_n))) {
+      pt.force_n = v;
+      pt.force_mark = r.mark_of("force");
+    }
     pt.mark = item.mark;
     r.finish();
     if (jok) check_limits(*r.get("joints"), join_path(p, "joints"), pt.joints);
@@ -234,6 +238,10 @@ void put_points(std::string& s, const char* name, const std::vector<ProgramPoint
       s += ", dwell: ";
       put_num(s, *p.dwell_s);
     }
+    if (p.force_n) {
+      s += ", force: ";
+      put_num(s, *p.force_n);
+    }
     s += "}\n";
   }
 }
@@ -269,6 +277,20 @@ bool load_program_string(const std::string& text, const std::string& name, Progr
     diag.error(Mark{1, 1}, "(document)", "out of memory while loading the program", "too large");
     return false;
   }
+}
+
+bool check_program_forces(const Program& p, double contact_force_n, Diagnostics& diag) {
+  bool ok = true;
+  diag.file = p.source;
+  for (std::size_t i = 0; i < p.points.size(); ++i) {
+    const ProgramPoint& pt = p.points[i];
+    if (!pt.force_n || *pt.force_n <= 0.5 * contact_force_n) continue;
+    diag.error(pt.force_mark, join_path(index_path("points", i), "force"),
+               "must be at most " + fmt_num(0.5 * contact_force_n) + " N, half of program.contact_force",
+               fmt_num(*pt.force_n));
+    ok = false;
+  }
+  return ok;
 }
 
 std::string serialize_program(const Program& p) {

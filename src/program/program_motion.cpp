@@ -16,6 +16,7 @@ MotionPoint motion_point_of(const ProgramPoint& p, const MotionDefaults& d) {
   m.speed_mps = p.speed_mps ? *p.speed_mps : 0.0;
   m.blend_m = p.blend_m ? *p.blend_m : -1.0;
   m.dwell_s = p.dwell_s ? *p.dwell_s : 0.0;
+  m.force_n = p.force_n ? *p.force_n : 0.0;
   return m;
 }
 

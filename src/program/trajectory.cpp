@@ -51,7 +51,8 @@ bool walls_valid(const PlanWalls& w) {
 // < 0 (absent), 0 or at least kMinLegBlend_m, dwell 0 or at least kMinLegDwell_s.
 bool fields_valid(const MotionPoint& m) {
   return (m.speed_mps == 0.0 || m.speed_mps >= kMinLegSpeed_mps) &&
-         (m.blend_m <= 0.0 || m.blend_m >= kMinLegBlend_m) && (m.dwell_s == 0.0 || m.dwell_s >= kMinLegDwell_s);
+         (m.blend_m <= 0.0 || m.blend_m >= kMinLegBlend_m) && (m.dwell_s == 0.0 || m.dwell_s >= kMinLegDwell_s) &&
+         std::isfinite(m.force_n) && m.force_n >= 0.0;
 }
 
 /// Unit quaternion of a rotation matrix.

@@ -137,6 +137,7 @@ FaultMask detect_faults(const SafetyParams& p, const SafetyInputs& in, const Saf
   if (nonfinite) m |= fault_bit(Fault::non_finite);
   if (in.contact) m |= fault_bit(Fault::contact);
   if (in.c4g_invalid) m |= fault_bit(Fault::c4g_invalid);
+  if (in.contact_lost) m |= fault_bit(Fault::contact_lost);
   return m;
 }
 

@@ -378,3 +378,44 @@ TEST(ProgramFileErrors, PathLongerThanTheCapRefusedWhileParsing) {
   EXPECT_EQ(d.items()[0].mark.line, 4 + 20000);
   EXPECT_EQ(d.items()[0].what, "more than 20000 path samples");
 }
+
+// ------------------------------------------------------------ force points (config/program.md `force`)
+
+TEST(ProgramFile, ForceFieldRoundTripsAndIsWrittenOnlyWhenSet) {
+  const std::string t = kHead + "  - {t: 1, joints: [0, 0, 0, 0, 0, 0], tcp: [0, 0, 0], " + kQ +
+                        ", move: linear, force: 15, dwell: 0.5}\n"
+                        "  - {t: 2, joints: [0, 0, 0, 0, 0, 0], tcp: [0, 0, 0], " + kQ + "}\n";
+  Program p;
+  Diagnostics d;
+  ASSERT_TRUE(load_program_string(t, "p.yaml", p, d)) << d.str();
+  ASSERT_EQ(p.points.size(), 2u);
+  EXPECT_EQ(p.points[0].force_n, 15.0);
+  EXPECT_FALSE(p.points[1].force_n.has_value());
+  const std::string s = serialize_program(p);
+  EXPECT_NE(s.find(", move: linear, dwell: 0.5, force: 15}\n"), std::string::npos) << s;
+  EXPECT_NE(s.find("t: 2, joints: [0, 0, 0, 0, 0, 0], tcp: [0, 0, 0], quat: [1, 0, 0, 0]}\n"), std::string::npos) << s;
+  Program b;
+  ASSERT_TRUE(load_program_string(s, "p.yaml", b, d)) << d.str();
+  EXPECT_EQ(serialize_program(b), s);
+}
+
+TEST(ProgramFileErrors, ForceOutOfRangeOrNotFinite) {
+  const std::string a = kHead + "  - {t: 1, joints: [0, 0, 0, 0, 0, 0], tcp: [0, 0, 0], " + kQ;
+  for (const char* f : {", force: -1}", ", force: .nan}", ", force: .inf}", ", force: 501}", ", force: x}"})
+    EXPECT_TRUE(fails_at(a + f + "\n", "points[0].force", 4, 0)) << f;
+  Program p;
+  Diagnostics d;
+  EXPECT_TRUE(load_program_string(a + ", force: 0}\n", "p.yaml", p, d)) << d.str();
+}
+
+TEST(ProgramFileErrors, ForceAboveHalfTheContactStopIsRefusedAtTheField) {
+  const std::string a = kHead + "  - {t: 1, joints: [0, 0, 0, 0, 0, 0], tcp: [0, 0, 0], " + kQ;
+  Program p;
+  Diagnostics d;
+  const std::string b = "  - {t: 2, joints: [0, 0, 0, 0, 0, 0], tcp: [0, 0, 0], " + kQ;
+  ASSERT_TRUE(load_program_string(a + ", force: 20}\n" + b + ", force: 20.5}\n", "p.yaml", p, d)) << d.str();
+  EXPECT_TRUE(check_program_forces(p, 41.0, d)) << d.str();  // 20.5 = 41 / 2: allowed
+  EXPECT_FALSE(check_program_forces(p, 40.0, d));
+  const std::string col = std::to_string((a.size() - a.rfind('\n')) + std::string(", force: ").size());
+  EXPECT_EQ(d.str(), "p.yaml:5:" + col + ": points[1].force: must be at most 20 N, half of program.contact_force (got 20.5)\n");
+}

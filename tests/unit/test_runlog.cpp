@@ -43,6 +43,7 @@ TEST(RunLog, RowMatchesHeaderAndValues) {
   r.qref[5] = -3.0;
   r.wall_mu = 0.008;
   r.segment = 2;
+  r.f_contact = 15.25;
   char buf[4096];
   size_t n = csv_row(r, buf, sizeof buf);
   ASSERT_GT(n, 0u);
@@ -67,6 +68,9 @@ TEST(RunLog, RowMatchesHeaderAndValues) {
   EXPECT_EQ(at("wall_mu"), "0.008");
   EXPECT_EQ(at("q_w"), "1");
   EXPECT_EQ(at("segment"), "2");
+  EXPECT_EQ(at("f_contact"), "15.25");
+  EXPECT_EQ(h.back(), "f_contact");  // appended after edge_force, the last column before it
+  EXPECT_EQ(h[h.size() - 2], "edge_force");
 }
 
 TEST(RunLog, TooSmallBufferGivesZero) {

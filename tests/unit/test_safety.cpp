@@ -430,14 +430,15 @@ const FaultCase kCases[] = {
     {Fault::non_finite, [](SafetyInputs& i) { i.non_finite = true; }, [](SafetyInputs& i) { i.non_finite = false; }},
     {Fault::contact, [](SafetyInputs& i) { i.contact = true; }, [](SafetyInputs& i) { i.contact = false; }},
     {Fault::c4g_invalid, [](SafetyInputs& i) { i.c4g_invalid = true; }, [](SafetyInputs& i) { i.c4g_invalid = false; }},
+    {Fault::contact_lost, [](SafetyInputs& i) { i.contact_lost = true; }, [](SafetyInputs& i) { i.contact_lost = false; }},
     {Fault::sensor_drift, [](SafetyInputs& i) { i.sensor_faults = fault_bit(Fault::sensor_drift); },
      [](SafetyInputs& i) { i.sensor_faults = 0; }},
 };
 }  // namespace
 
 TEST(SafetyFaults, EveryFaultStopsInTheSameCycleThenFaultThenReset) {
-  // Every fault but `none` and the reserved contact_lost (never raised).
-  ASSERT_EQ(sizeof(kCases) / sizeof(kCases[0]), static_cast<size_t>(kFaultCount - 2));
+  // Every fault but `none`.
+  ASSERT_EQ(sizeof(kCases) / sizeof(kCases[0]), static_cast<size_t>(kFaultCount - 1));
   for (const FaultCase& c : kCases) {
     SCOPED_TRACE(to_string(c.f));
     Box b;

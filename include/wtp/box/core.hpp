@@ -41,6 +41,7 @@
 #include "wtp/safety/safety.hpp"
 #include "wtp/sense/sense.hpp"
 #include "wtp/program/trajectory.hpp"
+#include "wtp/program/force.hpp"
 
 namespace wtp {
 
@@ -75,6 +76,7 @@ struct MotionParams {
   MotionDefaults defaults{};         ///< program.move: motion of points without `move` (taught points too)
   double contact_force_n = 40.0;     ///< program.contact_force, N (> 0)
   double contact_torque_nm = 4.0;    ///< program.contact_torque, N m (> 0)
+  force::ForceParams force{};        ///< force points: the loop along tool z (search_m = program.force_search)
   double max_tcp_speed_mps = 0.25;   ///< safety.max_tcp_speed (identification's Cartesian limit)
   Mat6 C_inv = Mat6::Identity();     ///< inverse calibration matrix (the identification's fit)
 };
@@ -128,6 +130,8 @@ struct MotionRef {
   bool program_done = false;          ///< playback (or a step) reached its point and rests there
   bool identify_done = false;         ///< the identification is back at its start pose, at rest
   bool contact = false;               ///< playback: the wrench at P is above the contact stop
+  bool contact_lost = false;          ///< playback: a force point found no contact within program.force_search
+  double f_contact_n = 0.0;           ///< measured force along the TCP's z axis, N, pressing positive (log column f_contact)
 };
 
 /// The references sent to the controller (safety -> link, record, next cycle's motion).
@@ -199,6 +203,13 @@ struct PendantStage {
   PendantMonitor monitor;             ///< CRC, alive counter, channels, timeout
 };
 
+/// A force run of the playback: the loop along tool z and the path references it offsets.
+struct ForceRun {
+  force::ForceState loop{};             ///< the admittance along tool z
+  Joints q_path_rad = Joints::Zero();   ///< the playback's own joint references of this cycle, rad
+  Joints dq_path_rad = Joints::Zero();  ///< their velocity, rad/s
+};
+
 /// Production playback (motion source of state playback).
 struct PlaybackStage {
   Trajectory traj;                    ///< the program and its trajectory generator (buffers allocated at boot)
@@ -213,6 +224,7 @@ struct PlaybackStage {
   double override_pct = 100.0;        ///< playback speed override, percent (log column `override`)
   int edit_point = -1;                ///< program index touch_up / delete_point act on: the point last
                                       ///< reached in playback or taught, whichever came last (-1 none)
+  ForceRun force{};                   ///< force points (config/playback.md "Force points")
 };
 
 /// The identification's tour may take no watched point deeper behind a wall than it was at the start.

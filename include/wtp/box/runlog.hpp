@@ -55,6 +55,7 @@ struct CycleRecord {
   const char* edge = "none";          ///< nearest edge in whose zone the arm is while guiding (static storage)
   double edge_depth = 0;              ///< its depth into the zone, m (rotations count 0.1 m per rad)
   double edge_force = 0;              ///< the largest resisting force of the edges, N
+  double f_contact = 0;               ///< measured force along the TCP's z axis, N, pressing positive
 };
 
 /// The CSV header line (no newline).

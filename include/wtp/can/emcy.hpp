@@ -24,7 +24,7 @@
 // | non_finite          | 0xFF00 | device specific (non-finite reference)    | 0x81 generic+manuf  |
 // | contact             | 0xFF02 | device specific (contact stop in playback)| 0x81 generic+manuf  |
 // | c4g_invalid         | 0x7510 | additional modules: implausible C4G data  | 0x11 generic+comm   |
-// | contact_lost        | 0xFF03 | device specific (reserved, never raised)  | 0x81 generic+manuf  |
+// | contact_lost        | 0xFF03 | device specific (force point: no contact) | 0x81 generic+manuf  |
 // | sensor_drift        | 0x7305 | sensor: zero drift beyond its bound       | 0x81 generic+manuf  |
 // | (process died)      | 0xFF01 | device specific: sent by board/wtp-supervise when `wtp run` exits, not by the box |
 //

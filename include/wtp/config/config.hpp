@@ -311,6 +311,7 @@ struct ProgramConfig {
   double path_tolerance = 0.002;        ///< m, [0.0001, 0.05]: significant points' playback within this of every path sample
   double contact_force = 40.0;          ///< N, (0, 1000]: operator force at P that stops playback (fault contact)
   double contact_torque = 4.0;          ///< N m, (0, 100]: operator torque at P that stops playback
+  double force_search = 0.02;           ///< m, [0.001, 0.1]: force points' advance along tool z without contact
 };
 
 /// `log:`

@@ -35,7 +35,7 @@ enum class Fault : uint8_t {
   sensor_range, sensor_saturated, sensor_stuck, sensor_nan, sensor_read,
   speed_limit, penetration, joint_limit, ik, overrun, non_finite,
   contact, c4g_invalid,
-  contact_lost,  ///< reserved for the force-controlled playback: declared, never raised
+  contact_lost,  ///< force-controlled playback: no contact within program.force_search beyond the taught pose
   sensor_drift   ///< the hands-off drift tracker's correction beyond its rate or total bound
 };
 constexpr int kFaultCount = 21;  ///< including `none`

@@ -34,6 +34,9 @@ constexpr double kMinBlend_m = 0.001;
 constexpr double kMaxDwell_s = 3600.0;
 /// Shortest accepted non-zero `dwell`, s (10 ms).
 constexpr double kMinDwell_s = 0.01;
+/// Largest `force` a file may hold, N (half the largest program.contact_force; the
+/// configured bound, half of program.contact_force, is checked by check_program_forces).
+constexpr double kMaxPointForce_n = 500.0;
 
 /// One taught point or path sample. The optional fields (config/program.md) are
 /// empty when absent from the file, meaning the defaults: move joint, speed
@@ -47,6 +50,8 @@ struct ProgramPoint {
   std::optional<double> speed_mps;    ///< `speed`: TCP speed cap towards this point, [0.001, 0.25] m/s
   std::optional<double> blend_m;      ///< `blend`: fly-by radius, 0 (stop exactly here) or [0.001, 1] m
   std::optional<double> dwell_s;      ///< `dwell`: rest at this point, 0 or [0.01, 3600] s
+  std::optional<double> force_n;      ///< `force`: press along tool z towards and on this point, [0, 500] N (0 = off)
+  Mark force_mark{};                  ///< where `force` is in the file (0:0 absent)
   Mark mark{};                        ///< where the point starts in the file it was loaded from (0:0 none)
 };
 
@@ -84,6 +89,13 @@ constexpr double kProgramQuatAngleTolerance_rad = 0.001;
 /// untouched. Limits: InputKind::program.
 bool load_program_string(const std::string& text, const std::string& name, Program& out, Diagnostics& diag,
                          const Pose* flange_T_tcp = nullptr);
+
+/// Checks every point's `force` against the cell's contact stop: at most half
+/// of program.contact_force (contact_force_n), so that the pressing force stays
+/// well clear of the stop. Each point above it is an error at its `force`
+/// (`p.yaml:4:90: points[1].force: must be at most 20 N, half of
+/// program.contact_force (got 25)`); false when there is one.
+bool check_program_forces(const Program& p, double contact_force_n, Diagnostics& diag);
 
 /// YAML text of a program; doubles as %.17g (exact round trip); optional
 /// fields written only when set. Non-finite values are written as .nan/.inf,

@@ -89,6 +89,7 @@ struct MotionPoint {
   double speed_mps = 0.0;           ///< `speed`: TCP speed cap of that motion, m/s (>= 0.001); 0 = absent
   double blend_m = -1.0;            ///< `blend`: fly-by radius, m (0 = fine, else >= 0.001); < 0 = absent (program.blend)
   double dwell_s = 0.0;             ///< `dwell`: rest here, s (0 or >= 0.01); a point with a dwell is a fine point
+  double force_n = 0.0;             ///< `force`: press with this along tool z towards and on this point, N (>= 0; 0 = off)
 };
 
 /// Share of every acceleration and jerk limit the profiles leave free for the

@@ -91,6 +91,7 @@ struct SafetyInputs {
   int overrun_slot = -1;                ///< index of that slot (EMCY detail), -1 none
   bool non_finite = false;              ///< a non-finite value on the way to the robot
   bool contact = false;                 ///< playback / stepping: the wrench at P exceeds program.contact_force / _torque
+  bool contact_lost = false;            ///< playback: a force point found no contact within program.force_search
   bool c4g_invalid = false;             ///< the controller sent implausible data (non-finite, unknown mode, a joint jump)
   // Program.
   bool program_loaded = false;          ///< a program is loaded for playback
