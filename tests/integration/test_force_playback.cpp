@@ -9,7 +9,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -76,19 +75,19 @@ ProgramPoint point_at(const Config& cfg, const Pass& g, const Vec3& p, const Joi
 }
 
 // A above B (no force), B on the table (force, rest 0.5 s), C 0.3 m along (force, linear at
-// 50 mm/s), D above C (no force). `below_m` moves B and C that far beyond the table's plane
-// (negative: above it, in the air).
-Program pass_program(const Config& cfg, const Pass& g, double force_n, double above_m = 0.0) {
+// 50 mm/s), D above C (no force). `above_m` moves the points that far above the table's plane
+// (into the air, against tool z).
+Program pass_program(const Config& cfg, const Pass& g, double force_n, double above_m = 0.0, double dwell_s = 0.5) {
   Program prog;
   prog.created = "2026-12-12T10:00:00Z";
   const Vec3 up = -g.z * above_m;
-  ProgramPoint a = point_at(cfg, g, g.B - 0.01 * g.z, g.q0);
+  ProgramPoint a = point_at(cfg, g, g.B + up - 0.01 * g.z, g.q0);
   a.move = MoveKind::linear;
   ProgramPoint b = point_at(cfg, g, g.B + up, a.joints);
   b.move = MoveKind::linear;
   b.speed_mps = 0.01;
   b.force_n = force_n;
-  b.dwell_s = 0.5;
+  b.dwell_s = dwell_s;
   ProgramPoint c = point_at(cfg, g, g.C + up, b.joints);
   c.move = MoveKind::linear;
   c.speed_mps = 0.05;
@@ -125,6 +124,7 @@ struct Sample {
   double f_box_n = 0;     // the box's f_contact
   Vec3 tcp_actual = Vec3::Zero();  // TCP of the actual joints the controller reports
   Vec3 fh = Vec3::Zero();
+  Vec3 tcp_ref = Vec3::Zero();     // TCP of the references sent
 };
 
 struct PassRun {
@@ -154,6 +154,7 @@ PassRun run_pass(const Config& cfg, const Program& prog, const std::string& sc_t
     Joints qa;
     for (int i = 0; i < 6; ++i) qa[i] = r.qact[i];
     x.tcp_actual = kin::fk(kp, qa, tool).p;
+    x.tcp_ref = kin::fk(kp, testsupport::rec_q(r), tool).p;
     x.fh = Vec3(r.fh[0], r.fh[1], r.fh[2]);
     out.s.push_back(x);
   });
@@ -206,11 +207,6 @@ TEST(ForcePlayback, FinishingPassOnTwentyKilonewtonsPerMetre) {
   const Program prog = pass_program(cfg, g, kForce_n);
   const PassRun r = run_pass(cfg, prog, scenario(g, 12.0, 20000.0, 0.3), 20000.0);
   const Figures f = figures_of(r, g);
-  if (const char* tr = std::getenv("WTP_FORCE_TRACE")) {
-    FILE* o = std::fopen(tr, "w");
-    for (const Sample& x : r.s) std::fprintf(o, "%.4f,%d,%.4f,%.4f\n", x.t, x.segment, x.f_true_n, x.f_box_n);
-    std::fclose(o);
-  }
   std::printf("[ force ] 20 kN/m: touch %.3f s, settled +-1 N after %.3f s, peak %.2f N, mean %.2f N, ripple %.3f N "
               "RMS, line deviation %.3f mm\n",
               f.t_touch, f.t_settled - f.t_touch, f.peak_n, f.mean_n, f.ripple_rms_n, 1e3 * f.max_line_dev_m);
@@ -238,11 +234,6 @@ TEST(ForcePlayback, StableFromTwoToTwoHundredKilonewtonsPerMetre) {
     SCOPED_TRACE(k);
     const PassRun r = run_pass(cfg, prog, scenario(g, 12.0, k, 0.3), k);
     const Figures f = figures_of(r, g);
-    if (const char* tr = std::getenv("WTP_FORCE_TRACE")) {
-      FILE* o = std::fopen((std::string(tr) + std::to_string(int(k))).c_str(), "w");
-      for (const Sample& x : r.s) std::fprintf(o, "%.4f,%d,%.4f,%.4f\n", x.t, x.segment, x.f_true_n, x.f_box_n);
-      std::fclose(o);
-    }
     std::printf("[ force ] %6.0f N/m: settled +-1 N after %.3f s, peak %.2f N, mean %.2f N, ripple %.3f N RMS, "
                 "line deviation %.3f mm\n",
                 k, f.t_settled - f.t_touch, f.peak_n, f.mean_n, f.ripple_rms_n, 1e3 * f.max_line_dev_m);
@@ -253,6 +244,101 @@ TEST(ForcePlayback, StableFromTwoToTwoHundredKilonewtonsPerMetre) {
     EXPECT_NEAR(f.mean_n, kForce_n, 0.5);
     EXPECT_LE(f.max_line_dev_m, 0.0005);
     for (const Sample& x : r.s) ASSERT_NE(x.state, BoxState::fault) << x.t;
+  }
+}
+
+// Contact lost, two ways: a point taught 30 mm above the table, resting there 15 s (the
+// search ends at program.force_search, 20 mm) and a table that falls away under the pass. Either
+// raises contact_lost, and no reference takes the TCP further than force_search
+// beyond the taught pose along tool z.
+TEST(ForcePlayback, NoContactWithinForceSearchRaisesContactLost) {
+  const Config cfg = cell();
+  ASSERT_EQ(cfg.program.force_search, 0.02);
+  const Pass g = pass_geometry(cfg);
+  struct Case {
+    const char* name;
+    double above_m, slope, dwell_s;
+  };
+  for (const Case& c : {Case{"point above the table", 0.03, 0.0, 15.0}, Case{"a table that falls away", 0.0, 0.12, 0.5}}) {
+    SCOPED_TRACE(c.name);
+    const Program prog = pass_program(cfg, g, kForce_n, c.above_m, c.dwell_s);
+    const PassRun r = run_pass(cfg, prog, scenario(g, 20.0, 20000.0, 0.3, c.slope), 20000.0);
+    double t_fault = -1, beyond_max = 0, beyond_at_fault = 0;
+    for (const Sample& x : r.s) {
+      // How far the references put the TCP beyond the taught line B-C along tool z.
+      const double beyond = (x.tcp_ref - (g.B - c.above_m * g.z)).dot(g.z);
+      if (x.state == BoxState::playback) beyond_max = std::max(beyond_max, beyond);
+      if (x.fault == Fault::contact_lost && t_fault < 0) {
+        t_fault = x.t;
+        beyond_at_fault = beyond;
+      }
+    }
+    std::printf("[ force ] %s: contact_lost at %.3f s, %.2f mm beyond the taught pose (force_search %.0f mm)\n",
+                c.name, t_fault, 1e3 * beyond_at_fault, 1e3 * cfg.program.force_search);
+    ASSERT_GT(t_fault, 0.0) << "contact_lost raised";
+    EXPECT_LE(beyond_max, cfg.program.force_search + 1e-6);
+    EXPECT_NEAR(beyond_at_fault, cfg.program.force_search, 0.001);
+    EXPECT_EQ(r.s.back().state, BoxState::fault);
+  }
+}
+
+// The contact stop still acts on a force move: a push of 40 N sideways (in the table's plane) on
+// top of the 15 N pressing takes the wrench at P above program.contact_force (40 N).
+// Without the push, no cycle of the pass comes near the stop.
+TEST(ForcePlayback, ContactStopStillActsAboveContactForce) {
+  const Config cfg = cell();
+  const Pass g = pass_geometry(cfg);
+  const Program prog = pass_program(cfg, g, kForce_n);
+  const PassRun calm = run_pass(cfg, prog, scenario(g, 12.0, 20000.0, 0.3), 20000.0);
+  double fmax = 0;
+  for (const Sample& x : calm.s) {
+    fmax = std::max(fmax, x.fh.norm());
+    ASSERT_NE(x.fault, Fault::contact) << x.t;
+  }
+  EXPECT_LT(fmax, cfg.program.contact_force);
+  const std::string push = "operator:\n  - {t: 0.0, force: [0, 0, 0]}\n  - {t: 6.0, force: [0, 0, 0]}\n"
+                           "  - {t: 6.2, force: " + vec3(40.0 * g.z.cross(g.along)) + "}\n";
+  const PassRun pushed = run_pass(cfg, prog, scenario(g, 12.0, 20000.0, 0.3, 0.0, 0.05, push), 20000.0);
+  double t_stop = -1;
+  for (const Sample& x : pushed.s) {
+    if (x.fault == Fault::contact) {
+      t_stop = x.t;
+      break;
+    }
+  }
+  std::printf("[ force ] calm pass: largest |f| at P %.2f N; pushed: contact stop at %.3f s\n", fmax, t_stop);
+  EXPECT_GT(t_stop, 6.0);
+  EXPECT_LT(t_stop, 6.3);
+}
+
+// The static press, closed form: resting on B, the box's f_contact is the table's
+// stiffness x the depth of the TCP the controller reports (computed here from its
+// joints and the plane), through the sensor physics, the noise and the bias.
+TEST(ForcePlayback, StaticPressMeasuresStiffnessTimesDepth) {
+  const Config cfg = cell();
+  const Pass g = pass_geometry(cfg);
+  const Program prog = pass_program(cfg, g, kForce_n);
+  for (double k : {5000.0, 50000.0}) {
+    SCOPED_TRACE(k);
+    const PassRun r = run_pass(cfg, prog, scenario(g, 4.5, k, 0.3), k);
+    // The last 0.2 s of the dwell on B (segment 1, before the pass starts).
+    double t_end = -1;
+    for (const Sample& x : r.s)
+      if (x.segment == 1) t_end = x.t;
+    ASSERT_GT(t_end, 1.0);
+    double box = 0, closed = 0;
+    int n = 0;
+    for (const Sample& x : r.s) {
+      if (x.segment != 1 || x.t < t_end - 0.2) continue;
+      box += x.f_box_n;
+      closed += k * std::max(0.0, (g.B - x.tcp_actual).dot(-g.z));
+      ++n;
+    }
+    ASSERT_GT(n, 50);
+    box /= n;
+    closed /= n;
+    std::printf("[ force ] static press on %.0f N/m: f_contact %.3f N, stiffness x depth %.3f N\n", k, box, closed);
+    EXPECT_NEAR(box, closed, 0.05);
   }
 }
 
