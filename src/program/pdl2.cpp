@@ -180,6 +180,8 @@ std::string export_pdl2(const std::vector<MotionPoint>& pts, const Pdl2Options& 
     if (!std::isfinite(m.blend_m)) return fail(key + ".blend: not finite (got " + g17(m.blend_m) + ")");
     if (!(std::isfinite(m.dwell_s) && m.dwell_s >= 0.0))
       return fail(key + ".dwell: must be >= 0 (got " + g17(m.dwell_s) + ")");
+    if (!(std::isfinite(m.force_n) && m.force_n >= 0.0))
+      return fail(key + ".force: must be >= 0 (got " + g17(m.force_n) + ")");
   }
 
   std::string o;
@@ -206,6 +208,9 @@ std::string export_pdl2(const std::vector<MotionPoint>& pts, const Pdl2Options& 
     std::string head = "  -- point " + std::to_string(i);
     if (m.speed_mps > 0.0 && !lin) head += " (speed " + num(m.speed_mps, 4) + " m/s: a TCP cap of the box)";
     line(head);
+    // The C4G has no force loop of the box: a force move runs as the position move to the taught pose.
+    if (m.force_n > 0.0)
+      line("  -- force " + num(m.force_n, 1) + " N along tool z (run with the box): a position move here");
     if (lin) {
       const double v = m.speed_mps > 0.0 ? m.speed_mps : opt.default_speed_mps;
       if (m.speed_mps > 0.0 || v != lin_spd) line("  $LIN_SPD := " + num(v, 4));

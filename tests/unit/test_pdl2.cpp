@@ -782,3 +782,36 @@ TEST(Pdl2, ExportCommandErrorsStayOnOneLine) {
   EXPECT_FALSE(std::ifstream(out).good()) << "nothing written";
   std::remove(in.c_str());
 }
+
+// A force move is a position move on the C4G: the same statements as without the
+// force, with one comment line naming it before the point's motion.
+TEST(Pdl2, ForceMovesAreWrittenAsPositionMovesWithAComment) {
+  Pdl2Options opt;
+  opt.name = "PASS";
+  opt.flange_T_tcp = tool_pose();
+  opt.default_speed_mps = 0.125;
+  std::vector<MotionPoint> pts = sample_program();
+  std::string err;
+  const std::string plain = export_pdl2(pts, opt, &err);
+  ASSERT_FALSE(plain.empty()) << err;
+  pts[1].force_n = 15.0;
+  pts[2].force_n = 12.5;
+  const std::string forced = export_pdl2(pts, opt, &err);
+  ASSERT_FALSE(forced.empty()) << err;
+  const std::string c1 = "  -- force 15.0 N along tool z (run with the box): a position move here\n";
+  const std::string c2 = "  -- force 12.5 N along tool z (run with the box): a position move here\n";
+  const size_t a = forced.find(c1), b = forced.find(c2);
+  ASSERT_NE(a, std::string::npos) << forced;
+  ASSERT_NE(b, std::string::npos) << forced;
+  EXPECT_LT(forced.find("-- point 1"), a);
+  EXPECT_LT(a, forced.find("-- point 2"));
+  std::string back = forced;
+  back.erase(back.find(c2), c2.size());
+  back.erase(back.find(c1), c1.size());
+  EXPECT_EQ(back, plain);  // nothing else changed
+  const Parsed p = parse_pdl2(forced);
+  for (const std::string& e : p.errors) ADD_FAILURE() << e;
+  pts[1].force_n = -1.0;
+  EXPECT_TRUE(export_pdl2(pts, opt, &err).empty());
+  EXPECT_EQ(err, "points[1].force: must be >= 0 (got -1)");
+}
