@@ -2,7 +2,7 @@
 # `make run`: the simulated cell walks through the paper's experiments
 # (section 4), a teach/playback session, the guidance modes, production
 # playback, a tool identification (the sensor carrying another tool than
-# the configured one) and a scan to program (a walked curve reduced to its
+# the configured one), a finishing pass with a force and a scan to program (a walked curve reduced to its
 # significant points, played back); logs, plots, the tool file and a summary
 # table go to BUILD/run/.
 set -euo pipefail
@@ -47,6 +47,20 @@ run i_touch --program-in "$out/i_program.yaml" --program-out "$out/i_touched.yam
 run i_drift
 /usr/bin/python3 scripts/plot_drift.py --scenario config/scenarios/i_drift.yaml --log "$out/i_drift.csv" \
   --out "$out" --name i_drift | tee "$out/i_drift.figures.txt" | sed 's/^/  /'
+# (j) finishing pass (config/playback.md, "Force points"): onto a table at 15 N, a 0.3 m pass
+# pressing, lift off; then the same pass on tables of 2 to 200 kN/m (the stiffness sweep:
+# settling time and ripple per stiffness, scripts/plot_finishing.py).
+run j_finishing --program-in config/scenarios/j_program.yaml
+sweep_logs=() sweep_labels=()
+for k in 2000 5000 20000 50000 200000; do
+  sed "s/stiffness: 20000,/stiffness: $k,/" config/scenarios/j_finishing.yaml > "$out/j_finishing_k$k.yaml"
+  "$wtp" sim --config "$cfg" --scenario "$out/j_finishing_k$k.yaml" --program-in config/scenarios/j_program.yaml \
+    --log "$out/j_finishing_k$k.csv" --seed 1 > "$out/j_finishing_k$k.summary.txt"
+  sweep_logs+=(--log "$out/j_finishing_k$k.csv") sweep_labels+=(--label "$((k / 1000)) kN/m")
+done
+/usr/bin/python3 scripts/plot_finishing.py --force 15 --log "$out/j_finishing.csv" --label "j_finishing (20 kN/m)" \
+  "${sweep_logs[@]}" "${sweep_labels[@]}" --out "$out" --name j_finishing | tee "$out/j_finishing.figures.txt" \
+  | sed 's/^/  /'
 
 echo "== plots"
 for n in a_free_motion b_walls c_speed_limit d_teach d_play e_guidance g_identify; do

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "wtp/files/files.hpp"
 #include "wtp/kin/kin.hpp"
 #include "wtp/program/program_file.hpp"
 #include "../support/sim_rig.hpp"
@@ -340,6 +341,37 @@ TEST(ForcePlayback, StaticPressMeasuresStiffnessTimesDepth) {
     std::printf("[ force ] static press on %.0f N/m: f_contact %.3f N, stiffness x depth %.3f N\n", k, box, closed);
     EXPECT_NEAR(box, closed, 0.05);
   }
+}
+
+// The experiment (j) as shipped: config/scenarios/j_finishing.yaml with its program
+// file, loaded as `wtp sim --program-in` loads them (the tool's FK check, the force at
+// most half the contact stop), presses 15 N along the pass without a fault.
+TEST(ForcePlayback, ShippedFinishingPassExperimentPlays) {
+  const Config cfg = cell();
+  Scenario sc;
+  std::string err;
+  ASSERT_TRUE(testsupport::load_scenario_file("config/scenarios/j_finishing.yaml", sc, &err)) << err;
+  ASSERT_EQ(sc.surfaces.size(), 1u);
+  Program prog;
+  Diagnostics d;
+  const Pose tool = flange_T_tcp(cfg);
+  ASSERT_TRUE(load_program("config/scenarios/j_program.yaml", prog, d, &tool)) << d.str();
+  ASSERT_TRUE(check_program_forces(prog, cfg.program.contact_force, d)) << d.str();
+  SimRig rig;
+  ASSERT_TRUE(rig.init(cfg, sc, 1, &prog, &err)) << err;
+  double sum = 0;
+  int n = 0;
+  bool fault = false;
+  rig.run([&](const CycleRecord& r) {
+    fault = fault || r.state == BoxState::fault;
+    if (r.segment == 2 && r.t > 4.5 && r.t < 9.0) {
+      sum += r.f_contact;
+      ++n;
+    }
+  });
+  EXPECT_FALSE(fault);
+  ASSERT_GT(n, 1000);
+  EXPECT_NEAR(sum / n, 15.0, 0.2);
 }
 
 }  // namespace
