@@ -31,6 +31,8 @@
 
 #include "../bench/box_rig.hpp"
 #include "src/app/tool_writer.hpp"
+#include <fstream>
+#include <sstream>
 
 // ------------------------------------------------------------ interposition
 
@@ -478,3 +480,53 @@ TEST(ZeroAlloc, EveryStateAsDeployed) { check(run_all_states(false)); }
 TEST(ZeroAlloc, EveryStateWithSimExactModel) { check(run_all_states(true)); }
 
 }  // namespace
+
+std::string testsupport_read(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// Force-controlled playback (config/playback.md "Force points"), armed from 1 s:
+// the finishing pass of experiment (j) onto its table, pressing, the pass, the
+// release; then, on a table 30 mm lower, the search that ends in contact_lost.
+TEST(ZeroAlloc, ForcePlaybackPassReleaseAndContactLost) {
+  Program prog;
+  Diagnostics d;
+  ASSERT_TRUE(load_program("config/scenarios/j_program.yaml", prog, d)) << d.str();
+  prog.points[1].dwell_s = 12.0;  // long enough on the lower table to search to the end
+  for (double table_z : {0.795, 0.765}) {
+    SCOPED_TRACE(table_z);
+    std::string text = testsupport_read("config/scenarios/j_finishing.yaml");
+    const size_t at = text.find("point: [0.7971, 0, 0.795]");
+    ASSERT_NE(at, std::string::npos);
+    text.replace(at, 25, "point: [0.7971, 0, " + std::to_string(table_z) + "]");
+    text.replace(text.find("duration: 12.0"), 14, "duration: 18.0");
+    text.replace(text.find("{t: 11.5, position: released}"), 29, "{t: 17.5, position: released}");
+    Scenario sc;
+    ASSERT_TRUE(load_scenario_string(text, "zero_alloc_force", sc, d)) << d.str();
+    auto drains = std::make_unique<Drains>(DrainMode::block);
+    auto r = std::make_unique<Rig>();
+    std::string err;
+    ASSERT_TRUE(r->init(sc, RigOptions{}, drains->sinks(), &prog, nullptr, &err)) << err;
+    r->run_until_s(1.0);
+    g_allocs = 0;
+    g_frees = 0;
+    g_bytes = 0;
+    const int64_t end = int64_t(18.0 * 1e9);
+    while (r->t_ns() < end) {
+      r->advance();
+      t_armed = true;
+      r->run_minor();
+      t_armed = false;
+    }
+    const uint64_t allocs = g_allocs.load(), frees = g_frees.load();
+    drains->stop();
+    EXPECT_EQ(allocs, 0u) << g_bytes.load() << " bytes; first allocation of " << g_first_size.load() << " bytes";
+    EXPECT_EQ(frees, 0u);
+    const BoxSummary& s = r->box().summary();
+    if (table_z > 0.79) EXPECT_EQ(s.faults_seen, 0u);
+    else EXPECT_EQ(s.faults_seen, fault_bit(Fault::contact_lost));
+  }
+}
