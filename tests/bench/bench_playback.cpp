@@ -5,7 +5,9 @@
 // playback, on the simulated cell and the virtual clock, with
 // config/f_production.yaml (30 mm blends, linear moves). The program: eight
 // points 0.18-0.29 m apart around the scenarios' start pose, played again and
-// again (`play` every 16 s), with speed_down / speed_up while playing.
+// again (`play` every 16 s), with speed_down / speed_up while playing. And the
+// admittance slot in force playback: the finishing pass of experiment (j) on
+// its table (config/playback.md "Force points"), played again every 12 s.
 //
 // Counters as tests/bench/bench_box.cpp: min_ns, median_ns, p99_ns, p999_ns,
 // max_ns, mean_ns of the slot function (ports excluded) and playback_fraction
@@ -96,24 +98,45 @@ void timed_slot(Box& b, const exec::SlotTick& t) {
   g_probe.fresh = true;
 }
 
-template <size_t I>
+// Force playback: the finishing pass of experiment (j) (config/scenarios/j_finishing.yaml,
+// its program, config/cell.yaml) played again every 12 s, the device held throughout.
+bool force_setup(Scenario& sc, Program& prog, std::string* err) {
+  Diagnostics d;
+  if (!load_scenario("config/scenarios/j_finishing.yaml", sc, d) ||
+      !load_program("config/scenarios/j_program.yaml", prog, d)) {
+    *err = "config/scenarios/j_finishing.yaml or j_program.yaml does not load";
+    return false;
+  }
+  sc.duration = 1.0 + 2.0 * kCalls * 0.002 * 1.4;
+  sc.enabling.resize(2);
+  sc.pendant.clear();
+  for (double t = 0.5; t < sc.duration - 1.0; t += 12.0) sc.pendant.push_back({t, Button::play});
+  return true;
+}
+
+template <size_t I, bool kForce>
 void BM_playback_slot(benchmark::State& st) {
   SlotTable table = box_table();
   table[I].fn = &timed_slot<I>;
   auto drains = std::make_unique<Drains>();
   auto r = std::make_unique<Rig>();
   RigOptions o;
-  o.config_path = "config/f_production.yaml";
+  o.config_path = kForce ? "config/cell.yaml" : "config/f_production.yaml";
   Config cfg;
   Diagnostics d;
   if (!load_config(o.config_path, cfg, d)) {
-    st.SkipWithError("config/f_production.yaml does not load");
+    st.SkipWithError("the configuration does not load");
     return;
   }
   const Joints q0 = kin::make_joints(0, 0.0622, -2.0853, 0, 0.9941, 0);
-  const Program prog = bench_program(cfg, q0);
+  Program prog = bench_program(cfg, q0);
+  Scenario sc = playback_scenario(q0, 1.0 + 2.0 * kCalls * 0.002);
   std::string err;
-  if (!r->init(playback_scenario(q0, 1.0 + 2.0 * kCalls * 0.002), o, drains->sinks(), &prog, &table, &err)) {
+  if (kForce && !force_setup(sc, prog, &err)) {
+    st.SkipWithError(err.c_str());
+    return;
+  }
+  if (!r->init(sc, o, drains->sinks(), &prog, &table, &err)) {
     st.SkipWithError(err.c_str());
     return;
   }
@@ -155,11 +178,15 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_playback: the slot table changed (admittance %d, safety %d)\n", adm, saf);
     return 1;
   }
-  benchmark::RegisterBenchmark("BM_playback_slot/admittance", &BM_playback_slot<6>)
+  benchmark::RegisterBenchmark("BM_playback_slot/admittance", &BM_playback_slot<6, false>)
       ->UseManualTime()
       ->Iterations(kCalls)
       ->Unit(benchmark::kNanosecond);
-  benchmark::RegisterBenchmark("BM_playback_slot/safety", &BM_playback_slot<7>)
+  benchmark::RegisterBenchmark("BM_force_playback_slot/admittance", &BM_playback_slot<6, true>)
+      ->UseManualTime()
+      ->Iterations(kCalls)
+      ->Unit(benchmark::kNanosecond);
+  benchmark::RegisterBenchmark("BM_playback_slot/safety", &BM_playback_slot<7, false>)
       ->UseManualTime()
       ->Iterations(kCalls)
       ->Unit(benchmark::kNanosecond);
