@@ -614,7 +614,7 @@ TEST(ConfigErrors, MultipleErrorsReportedAtOnce) {
             "multi.yaml:43:46: walls[1].normal: normal must not be zero (got [0, 0, 0])\n"
             "multi.yaml:46:20: safety.max_penetration: must be in (0, 1] (got 0)\n"
             "multi.yaml:50:3: program.record_rate: unknown key, expected one of: record_rate_hz, playback_speed, "
-            "playback_tolerance_m, blend, move, path_tolerance, contact_force, contact_torque (got record_rate)\n");
+            "playback_tolerance_m, blend, move, path_tolerance, contact_force, contact_torque, force_search (got record_rate)\n");
 }
 
 TEST(ConfigErrors, DuplicateKeyAndOtherErrorsTogether) {
