@@ -257,13 +257,15 @@ class ScenarioLoader {
   void surfaces(const Node* n) {
     if (n == nullptr || n->is_null()) return;
     if (!n->is_sequence()) {
-      d_.error(n->mark, "surfaces", "expected a sequence of planes {point: [x, y, z], normal: [x, y, z], stiffness: N/m, friction: mu}",
+      d_.error(n->mark, "surfaces",
+               "expected a sequence of planes {point: [x, y, z], normal: [x, y, z], stiffness: N/m, friction: mu}",
                n->describe());
       return;
     }
     if (n->items.size() > kMaxSurfaces) {
       d_.error(n->items[kMaxSurfaces].mark, index_path("surfaces", kMaxSurfaces),
-               "at most " + std::to_string(kMaxSurfaces) + " surfaces", "a sequence of " + std::to_string(n->items.size()));
+               "at most " + std::to_string(kMaxSurfaces) + " surfaces",
+               "a sequence of " + std::to_string(n->items.size()));
       return;
     }
     for (std::size_t i = 0; i < n->items.size(); ++i) {

@@ -222,6 +222,14 @@ TEST(ForcePlayback, FinishingPassOnTwentyKilonewtonsPerMetre) {
     EXPECT_NE(x.state, BoxState::fault) << x.t;
     if (x.state == BoxState::fault) break;
   }
+  // Leaving: the force ramps down without a spike, the references return to the path and
+  // end exactly on the last point (D, off the table), at rest.
+  double after_peak = 0;
+  for (const Sample& x : r.s)
+    if (x.t > f.t_pass1) after_peak = std::max(after_peak, x.f_true_n);
+  EXPECT_LE(after_peak, kForce_n + 0.5);
+  EXPECT_EQ(r.s.back().f_true_n, 0.0);
+  EXPECT_LT((r.s.back().tcp_ref - kin::fk(kin::KinParams{}, prog.points[3].joints, flange_T_tcp(cfg)).p).norm(), 1e-9);
 }
 
 // The stiffness sweep of `make run` (j): stable from 2 to 200 kN/m, ripple below

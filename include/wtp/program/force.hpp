@@ -15,7 +15,7 @@ namespace force {
 
 /// Gains and limits of the force loop.
 struct ForceParams {
-  double search_m = 0.02;            ///< program.force_search: the farthest advance along tool z without contact, m (> 0)
+  double search_m = 0.02;            ///< program.force_search: farthest advance along tool z without contact, m (> 0)
   double ramp_s = 0.1;               ///< the reference ramps 0 <-> F in this time, s (> 0)
   double bandwidth_rps = 22.0;       ///< loop gain k / D, 1/s: well below the servo's bandwidth and delay
   double lag_s = 0.03;               ///< lag of the arm behind the references (servo, its delay, the cycle), s
