@@ -2,9 +2,10 @@
 # `make run`: the simulated cell walks through the paper's experiments
 # (section 4), a teach/playback session, the guidance modes, production
 # playback, a tool identification (the sensor carrying another tool than
-# the configured one) and a scan to program (a walked curve reduced to its
+# the configured one), a scan to program (a walked curve reduced to its
 # significant points, played back), the edges of the arm (pushes into the
-# reach, the singularities and every joint limit); logs, plots, the tool file and a summary
+# reach, the singularities and every joint limit) and a finishing pass with a
+# force; logs, plots, the tool file and a summary
 # table go to BUILD/run/.
 set -euo pipefail
 build=${1:-build}
@@ -57,6 +58,20 @@ for s in config/scenarios/h_*.yaml; do
   "$wtp" sim --config "$out/h_cell.yaml" --scenario "$s" --log "$out/$n.csv" --seed 1 --quiet
 done
 /usr/bin/python3 scripts/edges_experiment.py report --logs "$out" --out "$out" --config "$out/h_cell.yaml" | tee "$out/h_edges.figures.txt" \
+  | sed 's/^/  /'
+# (j) finishing pass (config/playback.md, "Force points"): onto a table at 15 N, a 0.3 m pass
+# pressing, lift off; then the same pass on tables of 2 to 200 kN/m (the stiffness sweep:
+# settling time and ripple per stiffness, scripts/plot_finishing.py).
+run j_finishing --program-in config/scenarios/j_program.yaml
+sweep_logs=() sweep_labels=()
+for k in 2000 5000 20000 50000 200000; do
+  sed "s/stiffness: 20000,/stiffness: $k,/" config/scenarios/j_finishing.yaml > "$out/j_finishing_k$k.yaml"
+  "$wtp" sim --config "$cfg" --scenario "$out/j_finishing_k$k.yaml" --program-in config/scenarios/j_program.yaml \
+    --log "$out/j_finishing_k$k.csv" --seed 1 > "$out/j_finishing_k$k.summary.txt"
+  sweep_logs+=(--log "$out/j_finishing_k$k.csv") sweep_labels+=(--label "$((k / 1000)) kN/m")
+done
+/usr/bin/python3 scripts/plot_finishing.py --force 15 --log "$out/j_finishing.csv" --label "j_finishing (20 kN/m)" \
+  "${sweep_logs[@]}" "${sweep_labels[@]}" --out "$out" --name j_finishing | tee "$out/j_finishing.figures.txt" \
   | sed 's/^/  /'
 
 echo "== plots"
