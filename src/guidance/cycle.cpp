@@ -148,6 +148,20 @@ void free_wrench(const control::AdmittanceParams& pa, const control::AdmittanceS
   tau = tt - wr.torque_w_nm - coupling;
 }
 
+/// The outputs from the tool's final state after a hold, keeping what the filters' step measured
+/// over the step (the wall force, the damping) and taking the governor scale and containment given.
+void outputs_after_hold(const control::AdmittanceParams& pa, const control::AdmittanceState& s,
+                        const control::WallSet& walls, double governor_scale, bool contained,
+                        control::AdmittanceOutputs& o) {
+  const Vec3 fw = o.wall_force_w_n;
+  const double damping = o.damping_nspm;
+  control::admittance_outputs_from_state(pa, s, walls, o);
+  o.wall_force_w_n = fw;
+  o.damping_nspm = damping;
+  o.governor_scale = governor_scale;
+  o.contained = contained;
+}
+
 /// After the filters' step (r0, q0) -> state: the ramp's part added, the
 /// locked axes held, the containment guard inside the free subspace and the
 /// speed limit on the whole twist; the outputs follow the final state.
@@ -186,14 +200,7 @@ void constrain(const control::AdmittanceParams& pa, const control::WallSet& wall
   s.v_P_mps = v;
   s.w_P_radps = w;
   control::AdmittanceOutputs& o = cs.out;
-  const Vec3 fw = o.wall_force_w_n;
-  const double damping = o.damping_nspm, gov = o.governor_scale;
-  const bool contained = o.contained;
-  control::admittance_outputs_from_state(pa, s, walls, o);
-  o.wall_force_w_n = fw;
-  o.damping_nspm = damping;
-  o.governor_scale = std::min(gov, sc);
-  o.contained = contained || guarded;
+  outputs_after_hold(pa, s, walls, std::min(o.governor_scale, sc), o.contained || guarded, o);
 }
 
 /// The edges after the filters' step (r0, q0) -> state: pose and twist held under each edge's
@@ -203,14 +210,7 @@ void hold_at_edges(const control::AdmittanceParams& pa, const control::WallSet& 
   control::AdmittanceState& s = cs.tool;
   if (!hold_edges(es, cs.mode.sub, dt, r0, q0, s.r_P_m, s.q_P, s.v_P_mps, s.w_P_radps)) return;
   control::AdmittanceOutputs& o = cs.out;
-  const Vec3 fw = o.wall_force_w_n;
-  const double damping = o.damping_nspm, gov = o.governor_scale;
-  const bool contained = o.contained;
-  control::admittance_outputs_from_state(pa, s, walls, o);
-  o.wall_force_w_n = fw;
-  o.damping_nspm = damping;
-  o.governor_scale = gov;
-  o.contained = contained;
+  outputs_after_hold(pa, s, walls, o.governor_scale, o.contained, o);
 }
 
 /// The exact nonlinear model on the same operator and wall wrench (the

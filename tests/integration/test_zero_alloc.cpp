@@ -218,6 +218,23 @@ Program test_program() {
   return p;
 }
 
+// Runs the rig to until_s (s) with the counters at zero and armed around each minor frame of the
+// box only (the simulated cell's step is not the real-time path); after_minor runs after each.
+template <class F>
+void run_armed(Rig& r, double until_s, F&& after_minor) {
+  g_allocs = 0;
+  g_frees = 0;
+  g_bytes = 0;
+  const int64_t end = int64_t(until_s * 1e9);
+  while (r.t_ns() < end) {
+    r.advance();
+    t_armed = true;
+    r.run_minor();
+    t_armed = false;
+    after_minor();
+  }
+}
+
 struct Result {
   uint64_t allocs = 0, frees = 0, bytes = 0, cell_allocs = 0;
   size_t first_size = 0;
@@ -245,17 +262,9 @@ Result run_all_states(bool exact_reference) {
   g_abort = std::getenv("WTP_ALLOC_ABORT") != nullptr;
   r->run_until_s(1.0);  // start-up: boot, handshake, bias, first cycles
   const BoxSummary before = r->box().summary();
-  g_allocs = 0;
-  g_frees = 0;
-  g_bytes = 0;
-  const int64_t end = int64_t(11.0 * 1e9);
-  while (r->t_ns() < end) {
-    r->advance();  // the simulated cell: not the real-time path, not counted
-    t_armed = true;
-    r->run_minor();
-    t_armed = false;
+  run_armed(*r, 11.0, [&] {
     if (r->box().state() == BoxState::guiding) res.modes_guided |= 1u << (r->box().core.motion.guide.mode_index & 31);
-  }
+  });
   res.allocs = g_allocs.load();
   res.frees = g_frees.load();
   res.bytes = g_bytes.load();
@@ -345,16 +354,7 @@ TEST(ZeroAlloc, IdentifyState) {
   g_abort = std::getenv("WTP_ALLOC_ABORT") != nullptr;
   r->run_until_s(1.0);
   const BoxSummary before = r->box().summary();
-  g_allocs = 0;
-  g_frees = 0;
-  g_bytes = 0;
-  const int64_t end = int64_t(34.0 * 1e9);
-  while (r->t_ns() < end) {
-    r->advance();
-    t_armed = true;
-    r->run_minor();
-    t_armed = false;
-  }
+  run_armed(*r, 34.0, [] {});
   const uint64_t allocs = g_allocs.load(), frees = g_frees.load();
   g_abort = false;
   drains->stop();
@@ -450,16 +450,7 @@ TEST(ZeroAlloc, ProductionPlaybackOverrideStepAndContactStop) {
   ASSERT_TRUE(r->init(sc, RigOptions{}, drains->sinks(), &prog, nullptr, &err)) << err;
   r->run_until_s(1.0);
   const BoxSummary before = r->box().summary();
-  g_allocs = 0;
-  g_frees = 0;
-  g_bytes = 0;
-  const int64_t end = int64_t(10.0 * 1e9);
-  while (r->t_ns() < end) {
-    r->advance();
-    t_armed = true;
-    r->run_minor();
-    t_armed = false;
-  }
+  run_armed(*r, 10.0, [] {});
   const uint64_t allocs = g_allocs.load(), frees = g_frees.load();
   drains->stop();
   const BoxSummary& s = r->box().summary();
@@ -511,16 +502,7 @@ TEST(ZeroAlloc, ForcePlaybackPassReleaseAndContactLost) {
     std::string err;
     ASSERT_TRUE(r->init(sc, RigOptions{}, drains->sinks(), &prog, nullptr, &err)) << err;
     r->run_until_s(1.0);
-    g_allocs = 0;
-    g_frees = 0;
-    g_bytes = 0;
-    const int64_t end = int64_t(18.0 * 1e9);
-    while (r->t_ns() < end) {
-      r->advance();
-      t_armed = true;
-      r->run_minor();
-      t_armed = false;
-    }
+    run_armed(*r, 18.0, [] {});
     const uint64_t allocs = g_allocs.load(), frees = g_frees.load();
     drains->stop();
     EXPECT_EQ(allocs, 0u) << g_bytes.load() << " bytes; first allocation of " << g_first_size.load() << " bytes";
