@@ -111,11 +111,7 @@ void push_edit(ProgramEvent::Kind k, const JointCommand& cmd, double t_s, const 
   e.kind = k;
   e.index = index;
   e.applied = applied;
-  e.pt.t_s = t_s;
-  e.pt.q = cmd.q_rad;
-  const Pose tcp = kin::fk(cell.ik.kin, cmd.q_rad, cell.watched.flange_T_tcp);
-  e.pt.tcp = tcp.p;
-  e.pt.quat = Quat(tcp.R).normalized();
+  e.pt = recorded_point(cmd, t_s, cell);
 }
 
 }  // namespace
@@ -130,9 +126,11 @@ void program_edit(ButtonMask edges, BoxState st, const JointCommand& cmd, double
     const int i = s.edit_point;
     const bool ok = i >= 0 && s.traj.remove(i);
     push_edit(ProgramEvent::delete_point, cmd, t_s, cell, i, ok, out);
-    if (ok) s.edit_point = -1;  // a second press deletes nothing until a point is reached or taught
+    if (ok) {
+      s.edit_point = -1;  // a second press deletes nothing until a point is reached or taught
+      ref.program_loaded = s.traj.point_count() > 0;
+    }
   }
-  ref.program_loaded = s.traj.point_count() > 0;
 }
 
 bool playback_contact(const WrenchAtP& w, BoxState prev_state, const MotionParams& p) {

@@ -6,17 +6,19 @@
 namespace wtp {
 namespace stage {
 
+RecordedPoint recorded_point(const JointCommand& cmd, double t_s, const CellParams& cell) {
+  RecordedPoint p;
+  p.t_s = t_s;
+  p.q = cmd.q_rad;
+  const Pose tcp = kin::fk(cell.ik.kin, cmd.q_rad, cell.watched.flange_T_tcp);
+  p.tcp = tcp.p;
+  p.quat = Quat(tcp.R).normalized();
+  return p;
+}
+
 void teach(const SafetyOutputs& verdict, ButtonMask edges, const JointCommand& cmd, double t_s, const CellParams& cell,
            TeachStage& s, ProgramOutbox& out) {
-  auto make = [&cmd, &cell, t_s]() {
-    RecordedPoint p;
-    p.t_s = t_s;
-    p.q = cmd.q_rad;
-    const Pose tcp = kin::fk(cell.ik.kin, cmd.q_rad, cell.watched.flange_T_tcp);
-    p.tcp = tcp.p;
-    p.quat = Quat(tcp.R).normalized();
-    return p;
-  };
+  auto make = [&cmd, &cell, t_s]() { return recorded_point(cmd, t_s, cell); };
   out.n += s.recorder.step(verdict.state, t_s, edges, make, out.events.data() + out.n, kIoProgramEvents - out.n);
 }
 

@@ -130,6 +130,8 @@ bool safety_exit_due(const SafetyEnv& env, const SafetyOutputs& verdict, SafetyS
 
 // ------------------------------------------------------------------ teach (src/box/stage_teach.cpp)
 
+/// The references being sent as a program event's point: joints, the TCP they give, time t_s.
+RecordedPoint recorded_point(const JointCommand& cmd, double t_s, const CellParams& cell);
 /// 500 Hz, after the supervisor: taught points and path samples of the references being sent.
 void teach(const SafetyOutputs& verdict, ButtonMask edges, const JointCommand& cmd, double t_s, const CellParams& cell,
            TeachStage& s, ProgramOutbox& out);
