@@ -289,7 +289,7 @@ void step(const CycleParams& p, const CycleInputs& in, double dt, CycleState& s,
   if (md.joint_space) {  // joint-space guiding (joint.cpp): no Cartesian filter, no inverse kinematics
     s.exact_active = false;
     const double k = observe(p, in, dt, s.observer);
-    detail::joint_cycle(p, md, in, k, dt, s, out);
+    detail::joint_cycle(p, md, in, k, pts.pts, pts.n, dt, s, out);
     return;
   }
   // The filters integrate the free part of the twist only (the ramp adds the rest).

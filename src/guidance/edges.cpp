@@ -98,8 +98,8 @@ void push(const Ctx& x, Edge e, double margin, double zone, const Vec6& h_P, con
   if (out.n >= kMaxEdges) return;
   const double L = x.p.length_m;
   // |h| over the part of the twist the edge holds (edge_direction): depth, rate and force in its units.
-  const double hv2 = translation_only(e) || !rotation_only(e) ? h_P.head<3>().squaredNorm() : 0.0;
-  const double hw2 = rotation_only(e) || !translation_only(e) ? h_P.tail<3>().squaredNorm() / (L * L) : 0.0;
+  const double hv2 = rotation_only(e) ? 0.0 : h_P.head<3>().squaredNorm();
+  const double hw2 = translation_only(e) ? 0.0 : h_P.tail<3>().squaredNorm() / (L * L);
   const double hn = std::sqrt(hv2 + hw2);
   if (!(hn > 1e-9) || !std::isfinite(hn) || !std::isfinite(margin)) return;
   EdgeConstraint& c = out.c[size_t(out.n++)];

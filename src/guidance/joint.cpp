@@ -2,6 +2,7 @@
 // edges, speed limit, joint bounds, then the virtual tool follows the arm.
 #include "joint.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace wtp {
@@ -56,17 +57,15 @@ Joints joint_dynamics(const Mode& md, const kin::KinParams& kp, double k, const 
   return dq;
 }
 
-/// The mode's speed limit on P, the flange, the TCP and the monitored points: the free joints scaled.
-void limit_speed(const CycleParams& p, const Mode& md, const Mat6& J, const Pose& P, Joints& dq) {
+/// The mode's speed limit on P and the watched points (offsets from P in P): the free joints scaled.
+void limit_speed(const CycleParams& p, const Mode& md, const Mat6& J, const Pose& P, const Vec3* points_P, int n,
+                 Joints& dq) {
   const Vec6 tw = J * dq;
   Vec3 off[kPoints];
-  int n = 0;
-  off[n++] = P.R * p.adm.frames.tcp.p;
-  off[n++] = P.R * control::flange_offset_P(p.adm.frames);
-  for (int i = 0; i < p.adm.monitored_count; ++i) off[n++] = P.R * p.adm.monitored_P_m[size_t(i)];
+  for (int i = 0; i < n && i < kPoints; ++i) off[i] = P.R * points_P[i];
   // The same margin below the limit as the virtual tool's governor keeps.
   const double vlim = md.max_speed_mps * (p.adm.max_tcp_speed_mps / p.max_tcp_speed_mps);
-  const double sc = control::governor_scale(tw.head<3>(), tw.tail<3>(), off, n, vlim);
+  const double sc = control::governor_scale(tw.head<3>(), tw.tail<3>(), off, std::min(n, kPoints), vlim);
   if (sc >= 1.0) return;
   for (int i = 0; i < kin::kJoints; ++i)
     if (is_free(md.free, i)) dq[i] *= sc;
@@ -89,8 +88,8 @@ void joint_metric(const Mat6& J_P, EdgeSet& es) {
 
 }  // namespace
 
-void joint_cycle(const CycleParams& p, const Mode& md, const CycleInputs& in, double k, double dt, CycleState& s,
-                 CycleOutputs& out) {
+void joint_cycle(const CycleParams& p, const Mode& md, const CycleInputs& in, double k, const Vec3* points_P, int n,
+                 double dt, CycleState& s, CycleOutputs& out) {
   const kin::KinParams& kp = p.ik.kin;
   const Joints& q = in.q_prev_rad;
   const Joints& dq0 = in.dq_prev_radps;
@@ -109,7 +108,7 @@ void joint_cycle(const CycleParams& p, const Mode& md, const CycleInputs& in, do
   s.edge_force_n = es.n > 0 ? edge_torques(p.edges, es, md.free, inv_m, dt, dq0, tau) : 0.0;
   Joints dq = joint_dynamics(md, kp, k, tau, dq0, dt);
   if (es.n > 0) brake_joints(es, md.free, inv_m, dt, dq);
-  limit_speed(p, md, J, P, dq);
+  limit_speed(p, md, J, P, points_P, n, dq);
   // The joints' position envelope, speed and acceleration limits (those of the inverse kinematics).
   Joints lo_p, hi_p, lo, hi;
   kin::joint_bounds(p.ik, q, dq0, dt, lo_p, hi_p, lo, hi);

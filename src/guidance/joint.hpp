@@ -17,9 +17,10 @@ namespace guidance {
 namespace detail {
 
 /// One guiding cycle of dt_s in joint mode md: k >= 1 the stability observer's factor on the
-/// inertias and dampings. Candidate references in out; the edges and the tool in s.
-void joint_cycle(const CycleParams& p, const Mode& md, const CycleInputs& in, double k, double dt_s, CycleState& s,
-                 CycleOutputs& out);
+/// inertias and dampings; points_P the n watched points (TCP, flange, monitored) as offsets from
+/// P in P, whose speeds the mode limits. Candidate references in out; the edges and the tool in s.
+void joint_cycle(const CycleParams& p, const Mode& md, const CycleInputs& in, double k, const Vec3* points_P, int n,
+                 double dt_s, CycleState& s, CycleOutputs& out);
 
 }  // namespace detail
 }  // namespace guidance
