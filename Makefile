@@ -8,11 +8,14 @@ CXXSTD   ?= -std=c++17
 OPT      ?= -O2
 WARN     := -Wall -Wextra -Werror
 CPPFLAGS += -Iinclude -isystem /usr/include/eigen3 -DEIGEN_MPL2_ONLY
-CXXFLAGS ?= $(OPT) -g $(WARN) $(CXXSTD) -MMD -MP
+# Debug information is kept, zlib-compressed (-gz) in objects and binaries:
+# about a third of the disk of plain -g; gdb, valgrind and the sanitizers read it.
+DEBUG    ?= -g -gz
+CXXFLAGS ?= $(OPT) $(DEBUG) $(WARN) $(CXXSTD) -MMD -MP
 # SAN="-fsanitize=address,undefined" builds everything instrumented (make test-asan).
 SAN      ?=
 CXXFLAGS += $(SAN)
-LDFLAGS  += $(SAN)
+LDFLAGS  += $(SAN) -gz
 LDLIBS   += -lcomedi -lyaml -lsocketcan -lpthread -lm
 GTEST    := -lgtest -lgtest_main
 # STATIC=1 links the firmware statically (boot image).
