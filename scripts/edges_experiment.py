@@ -131,6 +131,14 @@ def stiffness_of(config):
     return float(((c.get("safety") or {}).get("edges") or {}).get("stiffness", 2000.0))
 
 
+def save(fig, ax, path):
+    """A plot's legend, grid and layout, written to path."""
+    ax.legend(fontsize=6, ncol=2)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 def plot(results, out, stiffness):
     try:
         import matplotlib
@@ -152,10 +160,7 @@ def plot(results, out, stiffness):
     ax.set_xlabel("depth into the edge zone (mm, metric of L = 0.1 m)")
     ax.set_ylabel("resisting force (N)")
     ax.set_title("(h) edges: resisting force against depth (spring + damper; o = at rest)")
-    ax.legend(fontsize=6, ncol=2)
-    ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out, "h_edge_force.png"), dpi=120)
+    save(fig, ax, os.path.join(out, "h_edge_force.png"))
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for r in results:
         p0 = r["P"][0]
@@ -164,10 +169,7 @@ def plot(results, out, stiffness):
     ax.set_xlabel("t (s)")
     ax.set_ylabel("distance of P from its start (mm)")
     ax.set_title("(h) edges: push to the edge, rest, pull back from 3.7 s")
-    ax.legend(fontsize=6, ncol=2)
-    ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out, "h_edge_paths.png"), dpi=120)
+    save(fig, ax, os.path.join(out, "h_edge_paths.png"))
     print(f"  {out}/h_edge_force.png, {out}/h_edge_paths.png")
 
 

@@ -119,7 +119,7 @@ void motion(const MotionInputs& in, const CellParams& cell, const MotionParams& 
   out.contact = playback_contact(in.wrench, st, p);
   out.contact_lost = st == BoxState::playback && s.play.force.loop.lost;
   // The measured force along the TCP's z axis of these references, pressing positive (log column f_contact).
-  out.f_contact_n = -(out.measure.flange.R * cell.watched.flange_T_tcp.R).col(2).dot(in.wrench.w.f_h_raw_n);
+  out.f_contact_n = force::pressing_n(out.measure.flange.R * cell.watched.flange_T_tcp.R, in.wrench.w.f_h_raw_n);
 }
 
 void motion_buttons(ButtonMask edges, const SafetyOutputs& verdict, const JointCommand& cmd, const WrenchAtP& wrench,

@@ -31,18 +31,19 @@ void force_cycle(const WrenchAtP& w, const CellParams& cell, const MotionParams&
                  double dt, PlaybackStage& s, Candidate& out) {
   ForceRun& f = s.force;
   if (!(target_n > 0.0) && !force::active(f.loop)) return;
-  const Pose tcp = kin::fk(cell.ik.kin, out.q_rad, cell.watched.flange_T_tcp);
+  Mat6 J;
+  const Pose tcp = kin::jacobian(cell.ik.kin, f.q_path_rad, cell.watched.flange_T_tcp, J);
   force::ForceInput in;
   in.target_n = target_n;
-  in.f_n = -tcp.R.col(2).dot(w.w.f_h_raw_n);
+  in.f_n = force::pressing_n(tcp.R, w.w.f_h_raw_n);
   in.on_point = on_point;
   if (!w.w.finite || !std::isfinite(in.f_n)) {
     out.non_finite = true;  // no force, no force loop: the supervisor stops
     return;
   }
   force::step(p.force, in, dt, f.loop);
-  if (!force::offset_along_tool_z(cell.ik.kin, cell.watched.flange_T_tcp, f.q_path_rad, f.dq_path_rad, f.loop.z_m,
-                                  f.loop.dz_mps, out.q_rad, out.dq_rad))
+  if (!force::offset_along_tool_z(cell.ik.kin, cell.watched.flange_T_tcp, f.q_path_rad, f.dq_path_rad, tcp, J,
+                                  f.loop.z_m, f.loop.dz_mps, out.q_rad, out.dq_rad))
     out.non_finite = true;
 }
 

@@ -286,6 +286,19 @@ bool hold_edges(const EdgeSet& es, const Subspace& sub, double dt_s, const Vec3&
   return changed;
 }
 
+namespace {
+
+/// A zone's resisting force, N, in [0, max_force]: spring K depth plus damper D rate_in, with K and D
+/// held to what the explicit step keeps stable for the inverse mass m_inv along the edge
+/// (1/kg in the metric of L), and D at most critical with K (a slower creep to rest helps nothing).
+double zone_force(const EdgeParams& p, double m_inv, double depth_m, double rate_in_mps, double dt_s) {
+  const double K = std::min(p.stiffness_npm, 0.25 / (m_inv * dt_s * dt_s));
+  const double D = std::min({p.damping_nspm, 0.5 / (m_inv * dt_s), 2.0 * std::sqrt(K / m_inv)});
+  return clampd(K * std::max(depth_m, 0.0) + D * rate_in_mps, 0.0, p.max_force_n);
+}
+
+}  // namespace
+
 double edge_wrench(const EdgeParams& p, const EdgeSet& es, double mass_kg, double inv_inertia_max, double dt_s,
                    const Vec3& v_mps, const Vec3& w_radps, Vec3& f_n, Vec3& tau_nm) {
   double f_max = 0.0;
@@ -299,10 +312,7 @@ double edge_wrench(const EdgeParams& p, const EdgeSet& es, double mass_kg, doubl
     const Vec3 hw = translation_only(c.edge) ? Vec3::Zero() : Vec3(c.h.tail<3>());
     // The tool's inverse mass along the edge's direction: the explicit step stays stable below 1 / (m_inv dt).
     const double m_inv = (hv.squaredNorm() / mass_kg + hw.squaredNorm() * inv_inertia_max) / (hn * hn);
-    const double K = std::min(p.stiffness_npm, 0.25 / (m_inv * dt_s * dt_s));
-    // At most critical damping with the spring (a slower creep to rest helps nothing).
-    const double D = std::min({p.damping_nspm, 0.5 / (m_inv * dt_s), 2.0 * std::sqrt(K / m_inv)});
-    const double f = clampd(K * std::max(depth_m, 0.0) + D * rate_in_mps, 0.0, p.max_force_n);
+    const double f = zone_force(p, m_inv, depth_m, rate_in_mps, dt_s);
     if (!std::isfinite(f)) continue;
     f_n += (f / hn) * hv;
     tau_nm += (f / hn) * hw;
@@ -357,10 +367,7 @@ double edge_torques(const EdgeParams& p, const EdgeSet& es, uint8_t free_joints,
     const double rate_in_mps = -c.g.dot(dq_radps) / hn;
     // Inverse mass along the edge (metric of L): a force f along it accelerates its depth by f gmg / |h|^2.
     const double m_inv = gmg / (hn * hn);
-    const double K = std::min(p.stiffness_npm, 0.25 / (m_inv * dt_s * dt_s));
-    // At most critical damping with the spring (a slower creep to rest helps nothing).
-    const double D = std::min({p.damping_nspm, 0.5 / (m_inv * dt_s), 2.0 * std::sqrt(K / m_inv)});
-    const double f = clampd(K * std::max(depth_m, 0.0) + D * rate_in_mps, 0.0, p.max_force_n);
+    const double f = zone_force(p, m_inv, depth_m, rate_in_mps, dt_s);
     if (!std::isfinite(f)) continue;
     tau_nm += (f / hn) * g;
     f_max = std::max(f_max, f);

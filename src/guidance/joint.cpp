@@ -121,10 +121,9 @@ void joint_cycle(const CycleParams& p, const Mode& md, const CycleInputs& in, do
   // The virtual tool follows the arm: a switch to a Cartesian mode starts from this pose and twist.
   const Pose flange = kin::jacobian_flange(kp, out.q_rad, J);
   control::admittance_reset_to(p.adm, flange, s.tool);
-  const Vec6 tw_f = J * dq;
-  const Vec3 r_fP = s.tool.r_P_m - flange.p;  // flange -> P, world
-  s.tool.w_P_radps = tw_f.tail<3>();
-  s.tool.v_P_mps = tw_f.head<3>() + s.tool.w_P_radps.cross(r_fP);
+  const Vec6 tw_P = kin::twist_at(J * dq, flange.p, s.tool.r_P_m);
+  s.tool.v_P_mps = tw_P.head<3>();
+  s.tool.w_P_radps = tw_P.tail<3>();
   control::admittance_outputs_from_state(p.adm, s.tool, p.walls, s.out);
 }
 

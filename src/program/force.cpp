@@ -82,23 +82,21 @@ void step(const ForceParams& p, const ForceInput& in, double dt, ForceState& s) 
 }
 
 bool offset_along_tool_z(const kin::KinParams& kp, const Pose& flange_T_tcp, const Joints& q, const Joints& dq,
-                         double z_m, double dz_mps, Joints& q_out, Joints& dq_out) {
-  Mat6 J;
-  const Pose tcp = kin::jacobian(kp, q, flange_T_tcp, J);
-  const Eigen::PartialPivLU<Mat6> lu(J);
+                         const Pose& tcp, const Mat6& J_tcp, double z_m, double dz_mps, Joints& q_out,
+                         Joints& dq_out) {
+  const Eigen::PartialPivLU<Mat6> lu(J_tcp);
   if (!(std::fabs(lu.determinant()) > 1e-9)) return false;
   const Vec3 zt = tcp.R.col(2);
+  const Pose goal{tcp.p + z_m * zt, tcp.R};
   Vec6 e;
   e << z_m * zt, Vec3::Zero();
   Joints q1 = q + lu.solve(e);
   // One Newton correction: the remaining error of position and orientation at q1.
   Mat6 J1;
   const Pose at = kin::jacobian(kp, q1, flange_T_tcp, J1);
-  const Mat3 dR = tcp.R * at.R.transpose();
-  e << tcp.p + z_m * zt - at.p, 0.5 * Vec3(dR(2, 1) - dR(1, 2), dR(0, 2) - dR(2, 0), dR(1, 0) - dR(0, 1));
   const Eigen::PartialPivLU<Mat6> lu1(J1);
   if (!(std::fabs(lu1.determinant()) > 1e-9)) return false;
-  q1 += lu1.solve(e);
+  q1 += lu1.solve(kin::pose_error(at, goal));
   Vec6 v;
   v << dz_mps * zt, Vec3::Zero();
   const Joints dq1 = dq + lu.solve(v);

@@ -169,7 +169,9 @@ TEST(ForceOffset, MovesTheTcpAlongItsZAxisOnly) {
   const Joints q = kin::make_joints(0.1, 0.2, -1.4, 0.1, 1.3, 0.2);
   const Joints dq = Joints::Zero();
   Joints q1, dq1;
-  ASSERT_TRUE(force::offset_along_tool_z(kp, tool, q, dq, 0.01, 0.005, q1, dq1));
+  Mat6 J_tcp;
+  const Pose tcp = kin::jacobian(kp, q, tool, J_tcp);
+  ASSERT_TRUE(force::offset_along_tool_z(kp, tool, q, dq, tcp, J_tcp, 0.01, 0.005, q1, dq1));
   const Pose a = kin::fk(kp, q, tool), b = kin::fk(kp, q1, tool);
   EXPECT_LT((b.p - (a.p + 0.01 * a.R.col(2))).norm(), 1e-7);  // 10 mm along tool z, the rest within 0.1 um
   EXPECT_LT(Eigen::AngleAxisd(a.R.transpose() * b.R).angle(), 1e-7);
@@ -185,6 +187,8 @@ TEST(ForceOffset, RefusesAtASingularity) {
   const Pose tool{Vec3(0, 0, 0.25), Mat3::Identity()};
   const Joints q = kin::make_joints(0.1, 0.2, -1.4, 0.1, 0.0, 0.2);  // J5 = 0: wrist singular
   Joints q1 = Joints::Constant(7.0), dq1 = Joints::Constant(7.0);
-  EXPECT_FALSE(force::offset_along_tool_z(kp, tool, q, Joints::Zero(), 0.01, 0.0, q1, dq1));
+  Mat6 J_tcp;
+  const Pose tcp = kin::jacobian(kp, q, tool, J_tcp);
+  EXPECT_FALSE(force::offset_along_tool_z(kp, tool, q, Joints::Zero(), tcp, J_tcp, 0.01, 0.0, q1, dq1));
   EXPECT_EQ(q1, Joints::Constant(7.0));
 }

@@ -61,13 +61,19 @@ void step(const ForceParams& p, const ForceInput& in, double dt_s, ForceState& s
 /// (stiffness_max before one is measured) within [stiffness_min, stiffness_max].
 double damping(const ForceParams& p, const ForceState& s);
 
+/// The pressing force along the TCP's z axis, N (pressing positive): f_w the
+/// wrench's force at P, world (what the tool feels), R_tcp the TCP's orientation.
+inline double pressing_n(const Mat3& R_tcp, const Vec3& f_w) { return -R_tcp.col(2).dot(f_w); }
+
 /// Joint references of the path references q (rad), dq (rad/s) moved by z
 /// along the TCP's own z axis (flange_T_tcp) at the rate dz: the TCP's
 /// other five coordinates stay the path's (one Newton correction on top of
-/// the Jacobian step). False (q_out, dq_out untouched) when the Jacobian is
-/// singular there or the step is not finite or larger than 0.1 rad.
+/// the Jacobian step). tcp and J_tcp are the TCP's pose and Jacobian at q
+/// (kin::jacobian with flange_T_tcp). False (q_out, dq_out untouched) when
+/// the Jacobian is singular there or the step is not finite or larger than 0.1 rad.
 bool offset_along_tool_z(const kin::KinParams& kp, const Pose& flange_T_tcp, const Joints& q, const Joints& dq,
-                         double z_m, double dz_mps, Joints& q_out, Joints& dq_out);
+                         const Pose& tcp, const Mat6& J_tcp, double z_m, double dz_mps, Joints& q_out,
+                         Joints& dq_out);
 
 }  // namespace force
 }  // namespace wtp
